@@ -36,11 +36,11 @@ pub fn inv_inverse(v: f64) -> f64 {
 /// Elastic material of a gear body.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
-    /// Young's modulus E [Pa].
+    /// Young's modulus E (Pa).
     pub youngs_modulus: f64,
-    /// Poisson's ratio nu [-].
+    /// Poisson's ratio nu (-).
     pub poisson_ratio: f64,
-    /// Density [kg/m^3].
+    /// Density (kg/m^3).
     pub density: f64,
 }
 
@@ -54,7 +54,7 @@ impl Material {
         }
     }
 
-    /// Shear modulus G = E / (2 (1 + nu)) [Pa].
+    /// Shear modulus G = E / (2 (1 + nu)) (Pa).
     pub fn shear_modulus(&self) -> f64 {
         self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
     }
@@ -75,7 +75,7 @@ impl Material {
 /// The basic rack (cutter) that generates both gears (ISO 53 style).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BasicRack {
-    /// Reference pressure angle alpha_0 [rad].
+    /// Reference pressure angle alpha_0 (rad).
     pub pressure_angle: f64,
     /// Addendum coefficient of the gear h_a* (1.0 in ISO 53): addendum = h_a* m.
     pub addendum_coeff: f64,
@@ -120,35 +120,35 @@ impl BasicRack {
 pub struct GearSpec {
     /// Number of teeth.
     pub teeth: u32,
-    /// Profile shift coefficient x [-] (positive away from the centre).
+    /// Profile shift coefficient x (-) (positive away from the centre).
     pub profile_shift: f64,
     /// Addendum coefficient of this gear, overriding the rack's h_a* (tip
-    /// shortening or lengthening on the blank) [-].
+    /// shortening or lengthening on the blank) (-).
     pub addendum_coeff: Option<f64>,
-    /// Bore (shaft hole) radius [m]; used by the fillet-foundation term.
+    /// Bore (shaft hole) radius (m); used by the fillet-foundation term.
     pub bore_radius: f64,
     /// Material of the gear body.
     pub material: Material,
-    /// Mass [kg]; `None` computes it as a solid disc of the pitch radius and face width.
+    /// Mass (kg); `None` computes it as a solid disc of the pitch radius and face width.
     pub mass: Option<f64>,
-    /// Polar moment of inertia about the axis [kg m^2]; `None` gives m r^2 / 2 (solid disc, pitch radius).
+    /// Polar moment of inertia about the axis (kg m^2); `None` gives m r^2 / 2 (solid disc, pitch radius).
     pub inertia: Option<f64>,
 }
 
 /// Inputs of a spur gear pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairSpec {
-    /// Module m [m].
+    /// Module m (m).
     pub module: f64,
     /// Basic rack of both gears.
     pub rack: BasicRack,
-    /// Face width b [m] (the tooth width L of the stiffness integrals).
+    /// Face width b (m) (the tooth width L of the stiffness integrals).
     pub face_width: f64,
     /// The driving gear (pinion).
     pub pinion: GearSpec,
     /// The driven gear.
     pub gear: GearSpec,
-    /// Nominal operating centre distance [m]; `None` gives the tight-mesh
+    /// Nominal operating centre distance (m); `None` gives the tight-mesh
     /// (zero-backlash) distance of the profile shifts.
     pub centre_distance: Option<f64>,
 }
@@ -156,18 +156,18 @@ pub struct PairSpec {
 /// The transition (fillet) curve of a tooth: the trochoid envelope of the rack tip circle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Trochoid {
-    /// Pitch radius of generation r [m].
+    /// Pitch radius of generation r (m).
     pub pitch_radius: f64,
-    /// Rack tip radius rho [m].
+    /// Rack tip radius rho (m).
     pub tip_radius: f64,
-    /// Depth of the tip-circle centre below the generating pitch line [m].
+    /// Depth of the tip-circle centre below the generating pitch line (m).
     pub centre_depth: f64,
     /// Distance of the tip-circle centre from the tooth centre line when the
-    /// generation angle is zero [m].
+    /// generation angle is zero (m).
     pub centre_offset: f64,
-    /// Generation angle at the root circle (start of the fillet) [rad].
+    /// Generation angle at the root circle (start of the fillet) (rad).
     pub phi_root: f64,
-    /// Generation angle where the fillet meets the involute [rad].
+    /// Generation angle where the fillet meets the involute (rad).
     pub phi_form: f64,
 }
 
@@ -198,41 +198,41 @@ impl Trochoid {
 pub struct Gear {
     /// Number of teeth z.
     pub teeth: u32,
-    /// Module m [m].
+    /// Module m (m).
     pub module: f64,
     /// Profile shift coefficient x.
     pub profile_shift: f64,
-    /// Pitch (reference) radius r = m z / 2 [m].
+    /// Pitch (reference) radius r = m z / 2 (m).
     pub pitch_radius: f64,
-    /// Base radius r_b = r cos alpha_0 [m].
+    /// Base radius r_b = r cos alpha_0 (m).
     pub base_radius: f64,
-    /// Tip radius r_a = r + (h_a* + x) m [m].
+    /// Tip radius r_a = r + (h_a* + x) m (m).
     pub tip_radius: f64,
-    /// Root radius r_f = r - (h_f* - x) m [m].
+    /// Root radius r_f = r - (h_f* - x) m (m).
     pub root_radius: f64,
-    /// Form radius: where the generated involute starts above the fillet [m].
+    /// Form radius: where the generated involute starts above the fillet (m).
     pub form_radius: f64,
-    /// Roll distance of the involute at the form radius, sqrt(r_form^2 - r_b^2) [m].
+    /// Roll distance of the involute at the form radius, sqrt(r_form^2 - r_b^2) (m).
     pub form_roll: f64,
-    /// Roll distance at the tip, sqrt(r_a^2 - r_b^2) [m].
+    /// Roll distance at the tip, sqrt(r_a^2 - r_b^2) (m).
     pub tip_roll: f64,
-    /// Half angular tooth thickness at the base circle theta_b [rad].
+    /// Half angular tooth thickness at the base circle theta_b (rad).
     pub base_half_angle: f64,
-    /// Tooth thickness on the pitch circle [m].
+    /// Tooth thickness on the pitch circle (m).
     pub pitch_thickness: f64,
-    /// Chordal-arc tooth thickness at the tip circle [m].
+    /// Chordal-arc tooth thickness at the tip circle (m).
     pub tip_thickness: f64,
-    /// Half angle of the tooth root at the root circle theta_f [rad] (Sainsot 2004).
+    /// Half angle of the tooth root at the root circle theta_f (rad) (Sainsot 2004).
     pub root_half_angle: f64,
     /// The fillet curve.
     pub trochoid: Trochoid,
-    /// Bore radius [m].
+    /// Bore radius (m).
     pub bore_radius: f64,
     /// Material.
     pub material: Material,
-    /// Mass [kg].
+    /// Mass (kg).
     pub mass: f64,
-    /// Polar moment of inertia [kg m^2].
+    /// Polar moment of inertia (kg m^2).
     pub inertia: f64,
 }
 
@@ -378,7 +378,7 @@ impl Gear {
     }
 
     /// Point (x, y) of the involute flank in the tooth frame at load angle tau, and dy/dtau:
-    /// x = r_b[(tau + th_b) cos tau - sin tau], y = r_b[(tau + th_b) sin tau + cos tau].
+    /// x = r_b((tau + th_b) cos tau - sin tau), y = r_b((tau + th_b) sin tau + cos tau).
     pub fn involute_point(&self, tau: f64) -> (f64, f64, f64) {
         let rb = self.base_radius;
         let phi = tau + self.base_half_angle;
@@ -392,7 +392,7 @@ impl Gear {
         roll / self.base_radius - self.base_half_angle
     }
 
-    /// Half tooth thickness angle at radius `radius` on the involute [rad].
+    /// Half tooth thickness angle at radius `radius` on the involute (rad).
     pub fn half_angle_at(&self, radius: f64) -> f64 {
         self.base_half_angle - inv((self.base_radius / radius).min(1.0).acos())
     }
@@ -401,18 +401,18 @@ impl Gear {
 /// Where contact can happen on the line of action at one centre distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactWindow {
-    /// Operating pressure angle alpha = acos((r_bp + r_bg) / d) [rad].
+    /// Operating pressure angle alpha = acos((r_bp + r_bg) / d) (rad).
     pub pressure_angle: f64,
-    /// Length T1T2 of the line of action between the base-circle tangency points, d sin(alpha) [m].
+    /// Length T1T2 of the line of action between the base-circle tangency points, d sin(alpha) (m).
     pub line_length: f64,
-    /// Start of contact, measured from T1 [m].
+    /// Start of contact, measured from T1 (m).
     pub start: f64,
-    /// End of contact, measured from T1 [m].
+    /// End of contact, measured from T1 (m).
     pub end: f64,
 }
 
 impl ContactWindow {
-    /// Length of the path of contact [m].
+    /// Length of the path of contact (m).
     pub fn length(&self) -> f64 {
         self.end - self.start
     }
@@ -425,17 +425,17 @@ pub struct GearPair {
     pub pinion: Gear,
     /// The driven gear.
     pub gear: Gear,
-    /// Module [m].
+    /// Module (m).
     pub module: f64,
     /// The rack.
     pub rack: BasicRack,
-    /// Face width [m].
+    /// Face width (m).
     pub face_width: f64,
-    /// Base pitch p_b = pi m cos alpha_0 [m].
+    /// Base pitch p_b = pi m cos alpha_0 (m).
     pub base_pitch: f64,
-    /// Tight-mesh (zero-backlash) centre distance [m].
+    /// Tight-mesh (zero-backlash) centre distance (m).
     pub tight_centre_distance: f64,
-    /// Nominal operating centre distance d_0 [m].
+    /// Nominal operating centre distance d_0 (m).
     pub centre_distance: f64,
 }
 
@@ -527,12 +527,12 @@ impl GearPair {
         Ok(pair)
     }
 
-    /// Sum of the base radii R = r_bp + r_bg [m].
+    /// Sum of the base radii R = r_bp + r_bg (m).
     pub fn base_radius_sum(&self) -> f64 {
         self.pinion.base_radius + self.gear.base_radius
     }
 
-    /// Operating pressure angle alpha(d) = acos(R / d) [rad]; NaN for d <= R.
+    /// Operating pressure angle alpha(d) = acos(R / d) (rad); NaN for d <= R.
     pub fn pressure_angle_at(&self, d: f64) -> f64 {
         (self.base_radius_sum() / d).acos()
     }
@@ -560,13 +560,13 @@ impl GearPair {
         self.contact_ratio_at(self.centre_distance)
     }
 
-    /// Mesh period in pinion rotation, 2 pi / z_p [rad].
+    /// Mesh period in pinion rotation, 2 pi / z_p (rad).
     pub fn mesh_angle(&self) -> f64 {
         2.0 * PI / self.pinion.teeth as f64
     }
 
     /// Change of the half backlash along the line of action from the tight-mesh
-    /// distance to d: R (inv(alpha(d)) - inv(alpha_w)) [m] (paper eq. 12).
+    /// distance to d: R (inv(alpha(d)) - inv(alpha_w)) (m) (paper eq. 12).
     pub fn half_backlash_at(&self, d: f64) -> f64 {
         let aw = self.pressure_angle_at(self.tight_centre_distance);
         self.base_radius_sum() * (inv(self.pressure_angle_at(d)) - inv(aw))

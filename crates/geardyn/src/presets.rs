@@ -2,10 +2,10 @@
 
 use crate::geometry::{BasicRack, GearSpec, Material, PairSpec};
 
-/// Bore radius assumed for the paper's pinion [m] (the paper gives none;
+/// Bore radius assumed for the paper's pinion (m) (the paper gives none;
 /// it only enters the fillet-foundation term).
 pub const PAPER_PINION_BORE_RADIUS: f64 = 0.015;
-/// Bore radius assumed for the paper's gear [m] (not given by the paper).
+/// Bore radius assumed for the paper's gear (m) (not given by the paper).
 pub const PAPER_GEAR_BORE_RADIUS: f64 = 0.030;
 
 /// The gear pair of the founding paper (Table 1): m = 5 mm, z = 21/55,

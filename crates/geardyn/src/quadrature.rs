@@ -1,6 +1,6 @@
 //! Gauss-Legendre quadrature, the integrator of the potential energy method.
 
-/// Nodes and weights of an n-point Gauss-Legendre rule on [-1, 1].
+/// Nodes and weights of an n-point Gauss-Legendre rule on `[-1, 1]`.
 #[derive(Debug, Clone)]
 pub struct GaussLegendre {
     nodes: Vec<f64>,

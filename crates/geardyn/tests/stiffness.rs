@@ -286,10 +286,10 @@ fn simple_models_and_scaling() {
     let share = vals.iter().filter(|&&v| v == 5.093e8).count() as f64 / n as f64;
     assert!((share - (eps - 1.0)).abs() < 2.0 / n as f64);
     // The rectangular wave and the PEM count the same pairs.
-    for i in 0..n {
+    for (i, v) in vals.iter().enumerate() {
         let t = period * (i as f64 + 0.5) / n as f64;
         let two = mesh.pairs(t, p.centre_distance).count == 2;
-        assert_eq!(two, vals[i] == 5.093e8, "{i}");
+        assert_eq!(two, *v == 5.093e8, "{i}");
     }
     // Tabulated: linear between points, periodic wrap.
     let tabm = MeshStiffness::tabulated(mesh, vec![0.0, 0.5], vec![1.0e8, 3.0e8], "test").unwrap();

@@ -16,18 +16,20 @@ use table::UniformTable;
 /// start of contact s_start(d_0) of the nominal centre distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeshGeometry {
-    /// Pinion base radius [m].
+    /// Pinion base radius (m).
     pub pinion_base_radius: f64,
-    /// Sum of the base radii R [m].
+    /// Sum of the base radii R (m).
     pub base_radius_sum: f64,
-    /// Base pitch p_b [m].
+    /// Base pitch p_b (m).
     pub base_pitch: f64,
-    /// Roll distance of the pinion tip, sqrt(r_ap^2 - r_bp^2) [m] (end of contact).
+    /// Roll distance of the pinion tip, sqrt(r_ap^2 - r_bp^2) (m) (end of contact).
     pub pinion_tip_roll: f64,
-    /// Roll distance of the gear tip, sqrt(r_ag^2 - r_bg^2) [m].
+    /// Roll distance of the gear tip, sqrt(r_ag^2 - r_bg^2) (m).
     pub gear_tip_roll: f64,
-    /// Start of contact at the nominal centre distance [m] (the phase origin).
+    /// Start of contact at the nominal centre distance (m) (the phase origin).
     pub nominal_start: f64,
+    /// 1 / p_b (1/m).
+    pub inv_base_pitch: f64,
 }
 
 /// Up to this many tooth pairs can be in contact at once (contact ratio < 4).
@@ -38,9 +40,9 @@ pub const MAX_PAIRS: usize = 4;
 pub struct PairsInContact {
     /// Number of pairs in contact.
     pub count: usize,
-    /// Their positions on the line of action, measured from T1 [m].
+    /// Their positions on the line of action, measured from T1 (m).
     pub positions: [f64; MAX_PAIRS],
-    /// Length T1T2 of the line of action, d sin(alpha) [m].
+    /// Length T1T2 of the line of action, d sin(alpha) (m).
     pub line_length: f64,
 }
 
@@ -56,6 +58,7 @@ impl MeshGeometry {
             pinion_tip_roll: pair.pinion.tip_roll,
             gear_tip_roll: pair.gear.tip_roll,
             nominal_start: (d * d - rsum * rsum).sqrt() - pair.gear.tip_roll,
+            inv_base_pitch: 1.0 / pair.base_pitch,
         }
     }
 
@@ -70,11 +73,17 @@ impl MeshGeometry {
     /// contact at the nominal window start.
     #[inline]
     pub fn phase(&self, pinion_angle: f64) -> f64 {
-        let u = self.pinion_base_radius * pinion_angle / self.base_pitch;
-        u - u.floor()
+        let u = self.pinion_base_radius * pinion_angle * self.inv_base_pitch;
+        // Truncation instead of floor (a library call on baseline x86-64).
+        let f = u - (u as i64) as f64;
+        if f < 0.0 {
+            f + 1.0
+        } else {
+            f
+        }
     }
 
-    /// The tooth pairs in contact at pinion angle `pinion_angle` [rad] and centre distance d [m].
+    /// The tooth pairs in contact at pinion angle `pinion_angle` (rad) and centre distance d (m).
     #[inline]
     pub fn pairs(&self, pinion_angle: f64, d: f64) -> PairsInContact {
         let (line, start, end) = self.window(d);
@@ -105,7 +114,7 @@ pub struct ToothStiffness {
 }
 
 impl ToothStiffness {
-    /// The tooth of `gear` with face width `face_width` [m].
+    /// The tooth of `gear` with face width `face_width` (m).
     pub fn new(gear: &Gear, face_width: f64) -> Self {
         ToothStiffness {
             gear: gear.clone(),
@@ -123,7 +132,7 @@ impl ToothStiffness {
         &self.gear
     }
 
-    /// Compliances for a contact at roll distance `roll` = sqrt(R_c^2 - r_b^2) [m]
+    /// Compliances for a contact at roll distance `roll` = sqrt(R_c^2 - r_b^2) (m)
     /// of the gear's own involute (form roll <= roll <= tip roll).
     pub fn compliance(&self, roll: f64) -> ToothCompliance {
         let tau = self.gear.load_angle(roll);
@@ -134,13 +143,13 @@ impl ToothStiffness {
 
 /// Hertzian contact stiffness of two line-contact bodies of face width L:
 /// k_h = pi L E* / 2 with 1/E* = (1 - nu_1^2)/E_1 + (1 - nu_2^2)/E_2, which for
-/// one material is pi E L / (4 (1 - nu^2)) (Yang & Sun 1985) [N/m].
+/// one material is pi E L / (4 (1 - nu^2)) (Yang & Sun 1985) (N/m).
 pub fn hertz_stiffness(e1: f64, nu1: f64, e2: f64, nu2: f64, face_width: f64) -> f64 {
     let inv_estar = (1.0 - nu1 * nu1) / e1 + (1.0 - nu2 * nu2) / e2;
     std::f64::consts::PI * face_width / (2.0 * inv_estar)
 }
 
-/// Compliances of one tooth pair at one contact position [m/N].
+/// Compliances of one tooth pair at one contact position (m/N).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairCompliance {
     /// Hertzian contact compliance 1/k_h.
@@ -168,7 +177,7 @@ pub struct PairStiffness {
     pub pinion: ToothStiffness,
     /// Gear tooth.
     pub gear: ToothStiffness,
-    /// Hertzian stiffness [N/m].
+    /// Hertzian stiffness (N/m).
     pub hertz: f64,
     /// Terms included.
     pub terms: StiffnessTerms,
@@ -202,14 +211,14 @@ impl PairStiffness {
         }
     }
 
-    /// Stiffness of one pair at `s` [m] and centre distance `d` [m] [N/m].
+    /// Stiffness of one pair at `s` (m) and centre distance `d` (m) (N/m).
     pub fn pair_stiffness(&self, s: f64, d: f64) -> f64 {
         let (line, _, _) = self.mesh.window(d);
         1.0 / self.pair_compliance(s, line).total(&self.terms)
     }
 
     /// Mesh stiffness k_m: the sum over the pairs in contact at pinion angle
-    /// `pinion_angle` [rad] and centre distance d [m] [N/m].
+    /// `pinion_angle` (rad) and centre distance d (m) (N/m).
     pub fn mesh_stiffness(&self, pinion_angle: f64, d: f64) -> f64 {
         let p = self.mesh.pairs(pinion_angle, d);
         p.positions[..p.count]
@@ -251,13 +260,13 @@ impl PemTables {
         }
     }
 
-    /// Stiffness of a pair at `s` with line length `line` [N/m].
+    /// Stiffness of a pair at `s` with line length `line` (N/m).
     #[inline]
     pub fn pair(&self, s: f64, line: f64) -> f64 {
         1.0 / (self.hertz_compliance + self.pinion.eval(s) + self.gear.eval(line - s))
     }
 
-    /// Mesh stiffness at pinion angle and centre distance [N/m].
+    /// Mesh stiffness at pinion angle and centre distance (N/m).
     #[inline]
     pub fn mesh(&self, pinion_angle: f64, d: f64) -> f64 {
         let p = self.mesh.pairs(pinion_angle, d);
@@ -275,11 +284,11 @@ pub enum StiffnessShape {
     /// Potential energy method, tabulated.
     PotentialEnergy(Box<PemTables>),
     /// Rectangular wave: `high` while two pairs are in contact (a share
-    /// contact_ratio - 1 of each mesh period, from phase 0), `low` otherwise [N/m].
+    /// contact_ratio - 1 of each mesh period, from phase 0), `low` otherwise (N/m).
     Rectangular {
-        /// Double-contact stiffness [N/m].
+        /// Double-contact stiffness (N/m).
         high: f64,
-        /// Single-contact stiffness [N/m].
+        /// Single-contact stiffness (N/m).
         low: f64,
         /// Contact ratio that sets the double-contact share.
         contact_ratio: f64,
@@ -288,7 +297,7 @@ pub enum StiffnessShape {
     Tabulated {
         /// Strictly increasing mesh phases in [0, 1).
         phase: Vec<f64>,
-        /// Stiffness at each phase [N/m].
+        /// Stiffness at each phase (N/m).
         stiffness: Vec<f64>,
     },
 }
@@ -301,9 +310,9 @@ pub struct MeshStiffness {
     pub mesh: MeshGeometry,
     /// The shape.
     pub shape: StiffnessShape,
-    /// Added after scaling [N/m].
+    /// Added after scaling (N/m).
     pub offset: f64,
-    /// Multiplies the shape [-].
+    /// Multiplies the shape (-).
     pub factor: f64,
 }
 
@@ -359,7 +368,7 @@ impl MeshStiffness {
         ))
     }
 
-    /// Unscaled shape value at pinion angle and centre distance [N/m].
+    /// Unscaled shape value at pinion angle and centre distance (N/m).
     #[inline]
     pub fn shape_value(&self, pinion_angle: f64, d: f64) -> f64 {
         match &self.shape {
@@ -392,7 +401,7 @@ impl MeshStiffness {
         }
     }
 
-    /// Mesh stiffness k_m at pinion angle [rad] and centre distance d [m] [N/m].
+    /// Mesh stiffness k_m at pinion angle (rad) and centre distance d (m) (N/m).
     #[inline]
     pub fn value(&self, pinion_angle: f64, d: f64) -> f64 {
         self.offset + self.factor * self.shape_value(pinion_angle, d)

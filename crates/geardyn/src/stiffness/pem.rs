@@ -5,12 +5,12 @@
 //! form circle. For a contact at load angle tau_o and point (x_o, y_o)
 //! (Yang & Lin 1987; Tian 2004; Ma, Song, Pang & Wen 2014, eqs. 1 to 8):
 //!
-//! - bending: 1/k_b = Int [cos tau_o (y_o - y) - x_o sin tau_o]^2 / (E I(y)) dy, I = (2x)^3 L / 12
+//! - bending: 1/k_b = Int (cos tau_o (y_o - y) - x_o sin tau_o)^2 / (E I(y)) dy, I = (2x)^3 L / 12
 //! - shear:   1/k_s = Int 1.2 cos^2 tau_o / (G A(y)) dy, A = 2 x L
 //! - axial:   1/k_a = Int sin^2 tau_o / (E A(y)) dy
 //! - Hertz:   k_h = pi E L / (4 (1 - nu^2)), for two materials pi L E* / 2 with 1/E* = sum (1 - nu_i^2)/E_i
 //! - fillet foundation (Sainsot, Velex & Duverger 2004, eq. 5):
-//!   1/k_f = cos^2 tau_o / (E L) [L* (u_f/S_f)^2 + M* (u_f/S_f) + P* (1 + Q* tan^2 tau_o)].
+//!   1/k_f = cos^2 tau_o / (E L) (L* (u_f/S_f)^2 + M* (u_f/S_f) + P* (1 + Q* tan^2 tau_o)).
 
 use crate::geometry::{Gear, Trochoid};
 use crate::quadrature::GaussLegendre;
@@ -47,7 +47,7 @@ impl StiffnessTerms {
     };
 }
 
-/// Compliances of one tooth at one contact point [m/N].
+/// Compliances of one tooth at one contact point (m/N).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ToothCompliance {
     /// Bending, 1/k_b.
@@ -95,18 +95,18 @@ pub enum ProfileSegment {
     /// The involute of base radius `base_radius` and base half angle `base_half_angle`,
     /// from load angle `from` upward to the contact.
     Involute {
-        /// Base radius [m].
+        /// Base radius (m).
         base_radius: f64,
-        /// Half tooth angle at the base circle [rad].
+        /// Half tooth angle at the base circle (rad).
         base_half_angle: f64,
-        /// Load angle at the lower end [rad].
+        /// Load angle at the lower end (rad).
         from: f64,
     },
     /// A straight flank of constant half thickness from y = `from` (a prismatic beam, for verification).
     Straight {
-        /// Half thickness [m].
+        /// Half thickness (m).
         half_thickness: f64,
-        /// Lower end [m].
+        /// Lower end (m).
         from: f64,
     },
 }
@@ -116,11 +116,11 @@ pub enum ProfileSegment {
 pub struct ToothBeam {
     /// Profile pieces from the root upward; the last one ends at the contact.
     pub segments: Vec<ProfileSegment>,
-    /// Young's modulus [Pa].
+    /// Young's modulus (Pa).
     pub youngs_modulus: f64,
-    /// Shear modulus [Pa].
+    /// Shear modulus (Pa).
     pub shear_modulus: f64,
-    /// Face width L [m].
+    /// Face width L (m).
     pub face_width: f64,
     /// Fillet-foundation data, when the term applies: (root radius, root half angle, bore radius).
     pub foundation: Option<(f64, f64, f64)>,
@@ -258,10 +258,12 @@ impl ToothBeam {
                 }
             }
         }
-        let mut c = ToothCompliance::default();
-        c.bending = acc[0];
-        c.shear = acc[1];
-        c.axial = acc[2];
+        let mut c = ToothCompliance {
+            bending: acc[0],
+            shear: acc[1],
+            axial: acc[2],
+            fillet: 0.0,
+        };
         if let Some((rf, thf, rbore)) = self.foundation {
             let hf = rf / rbore;
             let sf = 2.0 * rf * thf;

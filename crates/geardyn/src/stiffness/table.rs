@@ -2,12 +2,16 @@
 
 /// A smooth function of one variable tabulated on a uniform grid and
 /// interpolated by the cubic through the four nearest nodes (error O(h^4)).
+///
+/// Each interval stores the monomial coefficients of its cubic, so that a
+/// lookup is one truncation, one load of four numbers and a Horner step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UniformTable {
     x0: f64,
     h: f64,
     inv_h: f64,
-    values: Vec<f64>,
+    nodes: usize,
+    coeffs: Vec<[f64; 4]>,
 }
 
 impl UniformTable {
@@ -18,48 +22,61 @@ impl UniformTable {
             "a table needs four nodes and a positive span"
         );
         let h = (b - a) / (n - 1) as f64;
-        let values = (0..n).map(|i| f(a + h * i as f64)).collect();
+        let v: Vec<f64> = (0..n).map(|i| f(a + h * i as f64)).collect();
+        let coeffs = (0..n - 1)
+            .map(|i| {
+                // Stencil of four nodes j..j+3 around interval i, clamped at the ends.
+                let j = i.saturating_sub(1).min(n - 4);
+                let o = (i - j) as f64;
+                let (v0, v1, v2, v3) = (v[j], v[j + 1], v[j + 2], v[j + 3]);
+                // Cubic through (0, v0), (1, v1), (2, v2), (3, v3) in monomials of w.
+                let a3 = (-v0 + 3.0 * v1 - 3.0 * v2 + v3) / 6.0;
+                let a2 = (2.0 * v0 - 5.0 * v1 + 4.0 * v2 - v3) / 2.0;
+                let a1 = (-11.0 * v0 + 18.0 * v1 - 9.0 * v2 + 2.0 * v3) / 6.0;
+                let a0 = v0;
+                // Shift to the interval's own variable u = w - o.
+                [
+                    a0 + o * (a1 + o * (a2 + o * a3)),
+                    a1 + o * (2.0 * a2 + 3.0 * a3 * o),
+                    a2 + 3.0 * a3 * o,
+                    a3,
+                ]
+            })
+            .collect();
         UniformTable {
             x0: a,
             h,
             inv_h: 1.0 / h,
-            values,
+            nodes: n,
+            coeffs,
         }
     }
 
     /// The tabulated span (first node, last node).
     pub fn span(&self) -> (f64, f64) {
-        (self.x0, self.x0 + self.h * (self.values.len() - 1) as f64)
+        (self.x0, self.x0 + self.h * (self.nodes - 1) as f64)
     }
 
     /// Number of nodes.
     pub fn len(&self) -> usize {
-        self.values.len()
+        self.nodes
     }
 
     /// Whether the table has no nodes (never true for a built table).
     pub fn is_empty(&self) -> bool {
-        self.values.is_empty()
+        self.nodes == 0
     }
 
     /// Interpolated value at x (the end cubics extrapolate outside the span).
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
-        let n = self.values.len();
         let t = (x - self.x0) * self.inv_h;
-        // Index of the second of the four nodes, clamped so that all four exist.
-        let i = (t.floor() as isize).clamp(1, n as isize - 3) as usize;
-        let u = t - i as f64; // position relative to node i, in [0, 1) inside
-        let v = &self.values[i - 1..i + 3];
-        // Lagrange basis on nodes -1, 0, 1, 2.
-        let um1 = u + 1.0;
-        let u1 = u - 1.0;
-        let u2 = u - 2.0;
-        let l0 = -u * u1 * u2 / 6.0;
-        let l1 = um1 * u1 * u2 / 2.0;
-        let l2 = -um1 * u * u2 / 2.0;
-        let l3 = um1 * u * u1 / 6.0;
-        v[0] * l0 + v[1] * l1 + v[2] * l2 + v[3] * l3
+        // Truncation (not floor, a library call on baseline x86-64) is exact
+        // for t >= 0, and t < 0 clamps to interval 0 either way.
+        let i = (t as isize).clamp(0, self.coeffs.len() as isize - 1) as usize;
+        let u = t - i as f64;
+        let c = &self.coeffs[i];
+        c[0] + u * (c[1] + u * (c[2] + u * c[3]))
     }
 }
 

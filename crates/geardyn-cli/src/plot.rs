@@ -1,0 +1,134 @@
+//! PNG and SVG plots.
+
+use crate::stiffness_cmd::{write_atomic, Sample};
+use anyhow::{anyhow, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+fn draw_stiffness<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    data: &[Sample],
+    factor: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting failed: {x}");
+    root.fill(&WHITE).map_err(e)?;
+    let deg = |a: f64| a.to_degrees();
+    let x_max = deg(data.last().map(|s| s.angle).unwrap_or(1.0));
+    let y_max = data
+        .iter()
+        .map(|s| s.k_mesh.max(s.k_pair.map(|k| k * factor).unwrap_or(0.0)))
+        .fold(0.0, f64::max)
+        * 1.15
+        / 1e8;
+    let mut chart = ChartBuilder::on(root)
+        .caption("Mesh stiffness over two mesh periods", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("pinion angle [deg]")
+        .y_desc("stiffness [1e8 N/m]")
+        .draw()
+        .map_err(e)?;
+    // Shade double-contact zones.
+    let shade = RGBColor(255, 225, 180).mix(0.6);
+    let mut i = 0;
+    while i < data.len() {
+        if data[i].pairs >= 2 {
+            let j0 = i;
+            while i < data.len() && data[i].pairs >= 2 {
+                i += 1;
+            }
+            let x0 = deg(data[j0].angle);
+            let x1 = deg(data[(i).min(data.len() - 1)].angle);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, 0.0), (x1, y_max)],
+                    shade.filled(),
+                )))
+                .map_err(e)?;
+        } else {
+            i += 1;
+        }
+    }
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            shade.filled(),
+        )))
+        .map_err(e)?
+        .label("double contact (unshaded: single)")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], shade.filled()));
+    chart
+        .draw_series(LineSeries::new(
+            data.iter().map(|s| (deg(s.angle), s.k_mesh / 1e8)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(e)?
+        .label("mesh stiffness k_m")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], BLUE.stroke_width(2)));
+    // Single pair: one segment per contiguous run of samples in contact.
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur = Vec::new();
+    for s in data {
+        match s.k_pair {
+            Some(k) => cur.push((deg(s.angle), k * factor / 1e8)),
+            None => {
+                if !cur.is_empty() {
+                    runs.push(std::mem::take(&mut cur));
+                }
+            }
+        }
+    }
+    if !cur.is_empty() {
+        runs.push(cur);
+    }
+    for (n, r) in runs.into_iter().enumerate() {
+        let series = chart
+            .draw_series(LineSeries::new(r, RED.stroke_width(2)))
+            .map_err(e)?;
+        if n == 0 {
+            series
+                .label(if factor == 1.0 {
+                    "single tooth pair"
+                } else {
+                    "single tooth pair (times scale factor)"
+                })
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], RED.stroke_width(2)));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `mesh_stiffness.png` and `mesh_stiffness.svg` into `dir`.
+pub fn stiffness_plots(dir: &Path, data: &[Sample], factor: f64) -> Result<()> {
+    let (w, h) = (960u32, 540u32);
+    let png = dir.join("mesh_stiffness.partial.png");
+    {
+        let root = BitMapBackend::new(&png, (w, h)).into_drawing_area();
+        draw_stiffness(&root, data, factor)?;
+    }
+    std::fs::rename(&png, dir.join("mesh_stiffness.png"))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        draw_stiffness(&root, data, factor)?;
+    }
+    write_atomic(&dir.join("mesh_stiffness.svg"), svg.as_bytes())?;
+    Ok(())
+}
