@@ -21,6 +21,24 @@ pub enum Error {
         /// What would be accepted.
         allowed: String,
     },
+    /// A time integration that cannot go on: Newton failure, NaN or runaway.
+    #[error("run failed at t = {time:.9e} s (step {step}): {reason}; state u = {state:?}")]
+    Integration {
+        /// What went wrong.
+        reason: String,
+        /// Time of the failed step (s).
+        time: f64,
+        /// Index of the failed step.
+        step: u64,
+        /// Displacements (m, rad) at the failure.
+        state: [f64; 6],
+    },
+    /// The output sink refused a record (for example a full disk).
+    #[error("cannot write the results: {reason}")]
+    Output {
+        /// Why.
+        reason: String,
+    },
     /// A tabulated input (for example a stiffness curve from a CSV file) is malformed.
     #[error("invalid table {what}: {reason}")]
     InvalidTable {
@@ -51,7 +69,7 @@ impl Error {
     pub fn field(&self) -> Option<&str> {
         match self {
             Error::InvalidInput { field, .. } => Some(field),
-            Error::InvalidTable { .. } => None,
+            _ => None,
         }
     }
 }

@@ -18,6 +18,9 @@
 
 pub mod error;
 pub mod geometry;
+pub mod integrate;
+pub mod linalg;
+pub mod model;
 pub mod presets;
 pub mod quadrature;
 pub mod stiffness;

@@ -1,0 +1,580 @@
+//! Verification of the 6-DOF dynamics and its integrators against exact answers.
+
+use geardyn::integrate::*;
+use geardyn::model::*;
+use geardyn::presets::paper_system;
+use geardyn::stiffness::{MeshStiffness, StiffnessShape};
+
+const K_CONST: f64 = 4.0e8;
+
+/// The paper's system with a constant mesh stiffness.
+fn constant_k(mut p: SystemParams, k: f64) -> SystemParams {
+    let mesh = p.stiffness.mesh;
+    p.stiffness = MeshStiffness::new(
+        mesh,
+        StiffnessShape::Rectangular {
+            high: k,
+            low: k,
+            contact_ratio: 1.5,
+        },
+    );
+    p
+}
+
+fn undamped(mut p: SystemParams) -> SystemParams {
+    for s in &mut p.supports {
+        s.cx = 0.0;
+        s.cy = 0.0;
+    }
+    p.mesh_damping_ratio = 0.0;
+    p
+}
+
+fn model(p: SystemParams) -> GearPairModel {
+    GearPairModel::new(p).unwrap()
+}
+
+#[test]
+fn static_deflections_match_a_hand_calculation() {
+    for law in [MeshLaw::Paper, MeshLaw::Exact] {
+        let m = model(paper_system(1, law));
+        let u = static_equilibrium(&m).unwrap();
+        let p = &m.params;
+        let rb = m.base_radii();
+        let f = p.drive_torque / rb[0]; // mean mesh force, N
+        let k = p.supports[0].kx;
+        let [mp, mg] = m.masses();
+        let g = 9.81;
+        // Hand calculation along the nominal line of action (psi = 20 deg).
+        let (s, c) = 20f64.to_radians().sin_cos();
+        let hand = [
+            -f * s / k,
+            (-f * c - mp * g) / k,
+            0.0,
+            f * s / k,
+            (f * c - mg * g) / k,
+        ];
+        for i in [0usize, 1, 3, 4] {
+            let rel = (u[i] - hand[i]).abs() / hand[i].abs();
+            // psi moves by about 6e-4 rad under load: a 0.2 % change of the split.
+            assert!(
+                rel < 5e-3,
+                "{law:?} {}: {} vs {} ({rel})",
+                DOF_NAMES[i],
+                u[i],
+                hand[i]
+            );
+        }
+        // With psi of the deflected state the balance is exact.
+        let ms = m.mesh_state(0.0, &u, &[0.0; 6], None);
+        let (s, c) = ms.psi.sin_cos();
+        let exact = [
+            -f * s / k,
+            (-f * c - mp * g) / k,
+            0.0,
+            f * s / k,
+            (f * c - mg * g) / k,
+        ];
+        for i in [0usize, 1, 3, 4] {
+            assert!(
+                (u[i] - exact[i]).abs() < 1e-9 * exact[i].abs(),
+                "{}",
+                DOF_NAMES[i]
+            );
+        }
+        // The mean stiffness carries the mean force.
+        let (_, _, km) = p.stiffness.extremes(p.pair.centre_distance, 4096);
+        let ms_mean = m.mesh_state(0.0, &u, &[0.0; 6], Some(km));
+        assert!((ms_mean.force - f).abs() < 1e-9 * f);
+        assert_eq!(ms_mean.contact, Contact::Drive);
+    }
+}
+
+#[test]
+fn unbalanced_torques_have_no_equilibrium() {
+    let mut p = paper_system(1, MeshLaw::Exact);
+    p.load_torque *= 1.01;
+    let e = static_equilibrium(&model(p)).unwrap_err();
+    assert_eq!(e.field(), Some("load_torque"));
+}
+
+/// Zero crossings of a sampled signal, linearly interpolated.
+fn crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for i in 1..x.len() {
+        if x[i - 1] < 0.0 && x[i] >= 0.0 {
+            out.push(t[i - 1] + (t[i] - t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]));
+        }
+    }
+    out
+}
+
+#[test]
+fn free_vibration_matches_the_eigenvalues() {
+    // Exact form, constant k_m, no damping, no backlash; loaded so that the
+    // mesh stays in drive contact; no gravity.
+    let mut p = undamped(constant_k(paper_system(1, MeshLaw::Exact), K_CONST));
+    p.gravity = [0.0, 0.0];
+    p.half_backlash = 0.0;
+    p.supports[1].kx = 0.7e8; // anisotropic, to split the modes
+    let m = model(p);
+    let u0 = static_equilibrium(&m).unwrap();
+    let lin = m.linearise_numeric(0.0, &u0, K_CONST);
+    let modes = lin.modes();
+    assert!(
+        modes.frequencies[0] < 1e-3 * modes.frequencies[1],
+        "rigid-body mode first"
+    );
+    let dt = 1e-7;
+    for k in 1..NDOF {
+        let w = modes.frequencies[k];
+        let shape = modes.shapes[k];
+        let scale = 1e-9 / shape.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let mut u = u0;
+        for i in 0..NDOF {
+            u[i] += scale * shape[i];
+        }
+        let periods = 12.0;
+        let s = Settings {
+            dt,
+            duration: periods * 2.0 * std::f64::consts::PI / w,
+            record_every: 1,
+            ..Default::default()
+        };
+        let (rec, _) =
+            simulate_collect(&m, &s, &InitialCondition::Given { u, v: [0.0; 6] }).unwrap();
+        // Modal coordinate q = phi^T M (u - u0).
+        let t: Vec<f64> = rec.iter().map(|r| r.t).collect();
+        let q: Vec<f64> = rec
+            .iter()
+            .map(|r| {
+                (0..NDOF)
+                    .map(|i| shape[i] * lin.mass[i][i] * (r.u[i] - u0[i]))
+                    .sum()
+            })
+            .collect();
+        let z = crossings(&t, &q);
+        assert!(z.len() >= 10, "mode {k}: {} crossings", z.len());
+        let period = (z[z.len() - 1] - z[0]) / (z.len() - 1) as f64;
+        let w_sim = 2.0 * std::f64::consts::PI / period;
+        let rel = (w_sim - w).abs() / w;
+        assert!(rel < 1e-4, "mode {k}: {w_sim} vs {w} rad/s ({rel:e})");
+    }
+}
+
+#[test]
+fn unbalance_response_matches_the_closed_form() {
+    // The gear alone (no mesh) on an anisotropic support, spinning at 1500 rad/s.
+    let mut p = paper_system(3, MeshLaw::Exact);
+    p.mesh_enabled = false;
+    p.drive_torque = 0.0;
+    p.load_torque = 0.0;
+    p.gravity = [0.0, 0.0];
+    let omega = 1500.0;
+    p.speeds = [0.0, omega];
+    let me = 1e-4;
+    p.unbalance[1] = Unbalance {
+        moment: me,
+        phase: 0.3,
+    };
+    p.supports[1] = Support {
+        kx: 1e8,
+        ky: 0.6e8,
+        cx: 4000.0,
+        cy: 3000.0,
+    };
+    let m = model(p);
+    let mass = m.masses()[1];
+    // m x'' + c x' + k x = me W^2 cos(W t + ph), m y'' + c y' + k y = me W^2 sin(W t + ph)
+    let resp = |k: f64, c: f64| {
+        let amp =
+            me * omega * omega / ((k - mass * omega * omega).powi(2) + (c * omega).powi(2)).sqrt();
+        (amp, (c * omega).atan2(k - mass * omega * omega))
+    };
+    let (ax, lx) = resp(1e8, 4000.0);
+    let (ay, ly) = resp(0.6e8, 3000.0);
+    let ph = 0.3;
+    let x = |t: f64| ax * (omega * t + ph - lx).cos();
+    let y = |t: f64| ay * (omega * t + ph - ly).sin();
+    let xd = |t: f64| -ax * omega * (omega * t + ph - lx).sin();
+    let yd = |t: f64| ay * omega * (omega * t + ph - ly).cos();
+    let u = [0.0, 0.0, 0.0, x(0.0), y(0.0), 0.0];
+    let v = [0.0, 0.0, 0.0, xd(0.0), yd(0.0), 0.0];
+    let s = Settings {
+        dt: 2e-7,
+        duration: 0.05,
+        record_every: 10,
+        ..Default::default()
+    };
+    let (rec, _) = simulate_collect(&m, &s, &InitialCondition::Given { u, v }).unwrap();
+    // Amplitude and phase from projections over the last 10 periods.
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t0 = 0.05 - 10.0 * period;
+    let win: Vec<_> = rec.iter().filter(|r| r.t >= t0).collect();
+    let proj = |f: &dyn Fn(&Record) -> f64| {
+        let (mut c, mut s) = (0.0, 0.0);
+        for r in &win {
+            c += f(r) * (omega * r.t).cos();
+            s += f(r) * (omega * r.t).sin();
+        }
+        let n = win.len() as f64;
+        (2.0 * c / n, 2.0 * s / n)
+    };
+    let (cx, sx) = proj(&|r| r.u[3]);
+    let (cy, sy) = proj(&|r| r.u[4]);
+    let amp_x = (cx * cx + sx * sx).sqrt();
+    let amp_y = (cy * cy + sy * sy).sqrt();
+    assert!(
+        (amp_x - ax).abs() < 1e-3 * ax,
+        "x amplitude {amp_x} vs {ax}"
+    );
+    assert!(
+        (amp_y - ay).abs() < 1e-3 * ay,
+        "y amplitude {amp_y} vs {ay}"
+    );
+    // x = A cos(Wt + ph - lag): phase of the cosine is atan2(-s, c).
+    let phase_x = (-sx).atan2(cx);
+    let phase_y = cy.atan2(sy); // y = A sin(Wt + ph - lag)
+    assert!(
+        (phase_x - (ph - lx)).abs() < 2e-3,
+        "x phase {phase_x} vs {}",
+        ph - lx
+    );
+    assert!(
+        (phase_y - (ph - ly)).abs() < 2e-3,
+        "y phase {phase_y} vs {}",
+        ph - ly
+    );
+    // And the response is still on the closed form point by point.
+    let last = rec.last().unwrap();
+    assert!((last.u[3] - x(last.t)).abs() < 2e-3 * ax);
+    assert!((last.u[4] - y(last.t)).abs() < 2e-3 * ay);
+}
+
+fn smooth_forced(law: MeshLaw) -> GearPairModel {
+    let mut p = constant_k(paper_system(4, law), K_CONST);
+    let wm = 628.32 * 21.0;
+    p.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: wm,
+        amplitudes: vec![2e-6, 0.5e-6],
+        phases: vec![0.0, 1.0],
+    };
+    model(p)
+}
+
+fn final_state(m: &GearPairModel, method: Method, dt: f64, duration: f64) -> Vec6 {
+    let s = Settings {
+        dt,
+        duration,
+        method,
+        record_every: 0,
+        ..Default::default()
+    };
+    let mut sink: Vec<Record> = Vec::new();
+    simulate(m, &s, &InitialCondition::StaticEquilibrium, &mut sink).unwrap();
+    let s2 = Settings {
+        record_every: s.steps(),
+        ..s
+    };
+    let (rec, _) = simulate_collect(m, &s2, &InitialCondition::StaticEquilibrium).unwrap();
+    rec.last().unwrap().u
+}
+
+fn observed_order(m: &GearPairModel, method: Method) -> f64 {
+    let rb = m.base_radii();
+    let w = [1.0, 1.0, rb[0], 1.0, 1.0, rb[1]];
+    let t = 2e-3;
+    let dts = [4e-7, 2e-7, 1e-7];
+    let sol: Vec<Vec6> = dts
+        .iter()
+        .map(|&dt| final_state(m, method, dt, t))
+        .collect();
+    let diff = |a: &Vec6, b: &Vec6| {
+        (0..6)
+            .map(|i| ((a[i] - b[i]) * w[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let e1 = diff(&sol[0], &sol[1]);
+    let e2 = diff(&sol[1], &sol[2]);
+    (e1 / e2).log2()
+}
+
+#[test]
+fn newmark_is_second_order() {
+    for law in [MeshLaw::Paper, MeshLaw::Exact] {
+        let order = observed_order(&smooth_forced(law), Method::default());
+        assert!((order - 2.0).abs() < 0.1, "{law:?}: observed order {order}");
+    }
+}
+
+#[test]
+fn generalized_alpha_is_second_order() {
+    let order = observed_order(
+        &smooth_forced(MeshLaw::Exact),
+        Method::GeneralizedAlpha { rho_inf: 0.8 },
+    );
+    assert!((order - 2.0).abs() < 0.1, "observed order {order}");
+}
+
+fn conservative() -> GearPairModel {
+    let mut p = undamped(constant_k(paper_system(1, MeshLaw::Exact), K_CONST));
+    p.half_backlash = 0.0;
+    model(p)
+}
+
+#[test]
+fn energy_is_conserved_without_damping() {
+    let m = conservative();
+    let u_eq = static_equilibrium(&m).unwrap();
+    let mut u = u_eq;
+    u[1] += 2e-6;
+    u[3] -= 1e-6;
+    u[5] += 3e-6 / m.base_radii()[1];
+    let e_eq = m.energy(0.0, &u_eq, &[0.0; 6], K_CONST);
+    let s = Settings {
+        dt: 1e-7,
+        duration: 0.02,
+        record_every: 50,
+        ..Default::default()
+    };
+    let (rec, st) = simulate_collect(&m, &s, &InitialCondition::Given { u, v: [0.0; 6] }).unwrap();
+    assert_eq!(st.contact_losses, 0);
+    let e0 = m.energy(0.0, &u, &[0.0; 6], K_CONST);
+    let vib = e0 - e_eq;
+    assert!(vib > 0.0);
+    let worst = rec
+        .iter()
+        .map(|r| (m.energy(r.t, &r.u, &r.v, K_CONST) - e0).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4 * vib, "energy error {worst:e} J of {vib:e} J");
+}
+
+#[test]
+fn generalized_alpha_damps_only_when_asked() {
+    let m = conservative();
+    let u_eq = static_equilibrium(&m).unwrap();
+    let mut u = u_eq;
+    u[1] += 2e-6;
+    let e_eq = m.energy(0.0, &u_eq, &[0.0; 6], K_CONST);
+    let e0 = m.energy(0.0, &u, &[0.0; 6], K_CONST) - e_eq;
+    let end_energy = |rho: f64| {
+        // A coarse step (w dt about 1 for the highest mode) shows the numerical damping.
+        let s = Settings {
+            dt: 4e-5,
+            duration: 0.02,
+            method: Method::GeneralizedAlpha { rho_inf: rho },
+            record_every: 500,
+            ..Default::default()
+        };
+        let (rec, _) =
+            simulate_collect(&m, &s, &InitialCondition::Given { u, v: [0.0; 6] }).unwrap();
+        let r = rec.last().unwrap();
+        m.energy(r.t, &r.u, &r.v, K_CONST) - e_eq
+    };
+    let undamped = end_energy(1.0);
+    let damped = end_energy(0.3);
+    assert!(
+        (undamped - e0).abs() < 1e-2 * e0,
+        "rho 1 keeps the energy: {undamped:e} vs {e0:e}"
+    );
+    assert!(
+        damped < 0.9 * e0,
+        "rho 0.3 removes energy: {damped:e} vs {e0:e}"
+    );
+}
+
+fn impact_model(law: MeshLaw) -> GearPairModel {
+    let mut p = paper_system(1, law);
+    let ratio = p.pair.gear.base_radius / p.pair.pinion.base_radius;
+    p.drive_torque = 5.0;
+    p.load_torque = 5.0 * ratio;
+    p.half_backlash = 5e-6;
+    p.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: 628.32 * 21.0,
+        amplitudes: vec![8e-6],
+        phases: vec![0.0],
+    };
+    model(p)
+}
+
+#[test]
+fn backlash_impacts_are_detected_and_converge() {
+    for law in [MeshLaw::Exact, MeshLaw::Paper] {
+        let m = impact_model(law);
+        let duration = 4e-3;
+        let run = |dt: f64| {
+            let s = Settings {
+                dt,
+                duration,
+                record_every: (1e-6 / dt).round() as u64,
+                ..Default::default()
+            };
+            simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap()
+        };
+        let dts = [4e-8, 2e-8, 1e-8, 5e-9];
+        let runs: Vec<_> = dts.iter().map(|&dt| run(dt)).collect();
+        let (_, st) = &runs[0];
+        assert!(
+            st.contact_losses > 0,
+            "{law:?}: no contact loss in an impact case"
+        );
+        // The DTE history converges: successive differences shrink.
+        let dte = |r: &Vec<Record>| r.iter().map(|x| x.mesh.dte).collect::<Vec<f64>>();
+        let diffs: Vec<f64> = (0..3)
+            .map(|i| {
+                let (a, b) = (dte(&runs[i].0), dte(&runs[i + 1].0));
+                assert_eq!(a.len(), b.len());
+                a.iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let scale = dte(&runs[3].0).iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(
+            diffs[1] < diffs[0] && diffs[2] < diffs[1],
+            "{law:?}: {diffs:?}"
+        );
+        assert!(diffs[2] < 1e-2 * scale, "{law:?}: {diffs:?} of {scale}");
+        // Contact losses are counted alike at the two finest steps.
+        let (l2, l3) = (
+            runs[2].1.contact_losses as i64,
+            runs[3].1.contact_losses as i64,
+        );
+        assert!((l2 - l3).abs() <= 2, "{l2} vs {l3}");
+    }
+}
+
+#[test]
+fn paper_and_exact_forms_agree_on_rigid_supports() {
+    let run = |law: MeshLaw, ks: f64| {
+        let mut p = paper_system(1, law);
+        for s in &mut p.supports {
+            s.kx = ks;
+            s.ky = ks;
+        }
+        let m = model(p);
+        let s = Settings {
+            dt: 1e-7,
+            duration: 2e-3,
+            record_every: 100,
+            ..Default::default()
+        };
+        simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium)
+            .unwrap()
+            .0
+    };
+    let (a, b) = (run(MeshLaw::Paper, 1e13), run(MeshLaw::Exact, 1e13));
+    let scale = a.iter().map(|r| r.mesh.h.abs()).fold(0.0, f64::max);
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x.mesh.h - y.mesh.h).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4 * scale, "rigid: {worst:e} of {scale:e}");
+    // Flexible supports: the deflections are the same, the mesh deflection too,
+    // but the paper form needs its rotations to take up the centre-distance change
+    // a second time: R (inv alpha - inv alpha_0) = b_t - b_0.
+    for sim in [1, 5] {
+        let mp = model(paper_system(sim, MeshLaw::Paper));
+        let me = model(paper_system(sim, MeshLaw::Exact));
+        let (up, ue) = (
+            static_equilibrium(&mp).unwrap(),
+            static_equilibrium(&me).unwrap(),
+        );
+        for i in [0usize, 1, 3, 4] {
+            assert!((up[i] - ue[i]).abs() < 1e-9 * up[i].abs());
+        }
+        let rb = mp.base_radii();
+        let rot = |u: &Vec6| rb[0] * u[2] + rb[1] * u[5];
+        let ms = mp.mesh_state(0.0, &up, &[0.0; 6], None);
+        let expected = ms.backlash - mp.params.half_backlash;
+        let got = rot(&up) - rot(&ue);
+        assert!(expected > 10e-6, "{expected}");
+        assert!(
+            (got - expected).abs() < 1e-2 * expected,
+            "sim {sim}: {got:e} vs {expected:e}"
+        );
+    }
+}
+
+#[test]
+fn runs_are_bit_identical() {
+    let m = model(paper_system(4, MeshLaw::Exact));
+    let s = Settings {
+        dt: 1e-7,
+        duration: 1e-3,
+        record_every: 7,
+        ..Default::default()
+    };
+    let (a, sa) = simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap();
+    let (b, sb) = simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap();
+    assert_eq!(sa.newton_iterations, sb.newton_iterations);
+    for (x, y) in a.iter().zip(&b) {
+        for i in 0..6 {
+            assert_eq!(x.u[i].to_bits(), y.u[i].to_bits());
+            assert_eq!(x.v[i].to_bits(), y.v[i].to_bits());
+        }
+        assert_eq!(x.mesh.force.to_bits(), y.mesh.force.to_bits());
+    }
+}
+
+#[test]
+fn a_runaway_stops_with_time_step_and_state() {
+    let mut p = paper_system(1, MeshLaw::Exact);
+    p.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: 13194.7,
+        amplitudes: vec![5e-3],
+        phases: vec![0.0],
+    };
+    let m = model(p);
+    let s = Settings {
+        dt: 1e-7,
+        duration: 1e-2,
+        record_every: 0,
+        ..Default::default()
+    };
+    let mut sink: Vec<Record> = Vec::new();
+    match simulate(&m, &s, &InitialCondition::StaticEquilibrium, &mut sink) {
+        Err(geardyn::Error::Integration {
+            time,
+            step,
+            state,
+            reason,
+        }) => {
+            assert!(
+                step > 0 && time > 0.0 && reason.contains("runaway"),
+                "{reason}"
+            );
+            assert!(state.iter().all(|x| x.is_finite()));
+        }
+        other => panic!("expected a runaway, got {other:?}"),
+    }
+}
+
+#[test]
+fn exact_gradient_matches_finite_differences() {
+    // Drive and coast sides, exact form: Q = -F grad h must use the true gradient.
+    let m = impact_model(MeshLaw::Exact);
+    let rb = m.base_radii();
+    for &(rot, side) in &[(20e-6, Contact::Drive), (-20e-6, Contact::Back)] {
+        let u = [-3e-6, 2e-6, 0.0, 4e-6, -1e-6, rot / rb[1]];
+        let ms = m.mesh_state(0.0, &u, &[0.0; 6], None);
+        assert_eq!(ms.contact, side);
+        for j in 0..6 {
+            let h = if j % 3 == 2 { 1e-9 / rb[j / 3] } else { 1e-9 };
+            let (mut up, mut um) = (u, u);
+            up[j] += h;
+            um[j] -= h;
+            let fd = (m.mesh_state(0.0, &up, &[0.0; 6], None).h
+                - m.mesh_state(0.0, &um, &[0.0; 6], None).h)
+                / (2.0 * h);
+            assert!(
+                (fd - ms.grad[j]).abs() < 1e-6 * ms.grad[j].abs().max(1e-3),
+                "{side:?} dof {j}: {fd} vs {}",
+                ms.grad[j]
+            );
+        }
+    }
+}
