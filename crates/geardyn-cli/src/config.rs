@@ -25,6 +25,205 @@ pub struct Config {
     /// Mesh stiffness model.
     #[serde(default)]
     pub stiffness: StiffnessConfig,
+    /// Speeds, torques and gravity (dynamics only).
+    pub operating: Option<OperatingConfig>,
+    /// Mesh law, damping and backlash (dynamics only).
+    pub mesh: Option<MeshConfig>,
+    /// Support stiffness and damping (dynamics only).
+    pub supports: Option<SupportsConfig>,
+    /// Unbalance of each gear (dynamics only; default none).
+    #[serde(default)]
+    pub unbalance: UnbalanceConfig,
+    /// Static transmission error (dynamics only; default none).
+    #[serde(default)]
+    pub ste: SteConfig,
+    /// Time integration (dynamics only).
+    pub integrator: Option<IntegratorConfig>,
+}
+
+/// `[operating]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatingConfig {
+    /// Pinion speed (rad/s), counter-clockwise positive.
+    pub pinion_speed_rad_s: f64,
+    /// Gear speed (rad/s); default -pinion speed r_bp / r_bg (clockwise).
+    pub gear_speed_rad_s: Option<f64>,
+    /// Driving torque on the pinion (N m).
+    pub drive_torque_n_m: f64,
+    /// Load torque on the gear (N m); default T_p r_bg / r_bp.
+    pub load_torque_n_m: Option<f64>,
+    /// Gravity vector (m/s^2); default (0, -9.81).
+    #[serde(default = "default_gravity")]
+    pub gravity_m_s2: [f64; 2],
+}
+
+fn default_gravity() -> [f64; 2] {
+    [0.0, -9.81]
+}
+
+/// Mesh law form in the config.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LawConfig {
+    /// The paper's form.
+    Paper,
+    /// The exact involute form.
+    #[default]
+    Exact,
+}
+
+/// `[mesh]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshConfig {
+    /// `exact` (default) or `paper`.
+    #[serde(default)]
+    pub law: LawConfig,
+    /// Mesh damping ratio xi_m (-).
+    pub damping_ratio: f64,
+    /// Half backlash b_0 along the line of action (um).
+    pub half_backlash_um: f64,
+}
+
+/// One gear's support.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportConfig {
+    /// Stiffness along x (N/m).
+    pub kx_n_per_m: f64,
+    /// Stiffness along y (N/m).
+    pub ky_n_per_m: f64,
+    /// Damping along x (N s/m).
+    pub cx_n_s_per_m: f64,
+    /// Damping along y (N s/m).
+    pub cy_n_s_per_m: f64,
+}
+
+/// `[supports.pinion]` and `[supports.gear]`.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportsConfig {
+    /// Pinion support.
+    pub pinion: SupportConfig,
+    /// Gear support.
+    pub gear: SupportConfig,
+}
+
+/// One gear's unbalance.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct OneUnbalance {
+    /// Unbalance moment m e (kg m).
+    #[serde(default)]
+    pub moment_kg_m: f64,
+    /// Phase of the mass centre at t = 0 (deg).
+    #[serde(default)]
+    pub phase_deg: f64,
+}
+
+/// `[unbalance.pinion]`, `[unbalance.gear]`.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnbalanceConfig {
+    /// Pinion.
+    #[serde(default)]
+    pub pinion: OneUnbalance,
+    /// Gear.
+    #[serde(default)]
+    pub gear: OneUnbalance,
+}
+
+/// Which static transmission error.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SteKind {
+    /// None.
+    #[default]
+    None,
+    /// Harmonics of the mesh frequency.
+    Harmonic,
+    /// Seeded band-limited random.
+    Random,
+    /// A CSV table `t_s,e_um`.
+    Table,
+}
+
+/// `[ste]`.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteConfig {
+    /// The model.
+    #[serde(default)]
+    pub model: SteKind,
+    /// Harmonic amplitudes (um) of mesh harmonics 1, 2, ...
+    #[serde(default)]
+    pub amplitudes_um: Vec<f64>,
+    /// Harmonic phases (deg).
+    #[serde(default)]
+    pub phases_deg: Vec<f64>,
+    /// Random: RMS (um).
+    pub rms_um: Option<f64>,
+    /// Random: frequency band (rad/s).
+    pub band_rad_s: Option<[f64; 2]>,
+    /// Random: number of sinusoids.
+    pub components: Option<usize>,
+    /// Random: seed.
+    pub seed: Option<u64>,
+    /// Table: CSV file with columns `t_s,e_um`, relative to the config file.
+    pub file: Option<PathBuf>,
+    /// Table: repeat period (s).
+    pub period_s: Option<f64>,
+}
+
+/// Integration scheme in the config.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodConfig {
+    /// Newmark average acceleration.
+    #[default]
+    Newmark,
+    /// Generalized-alpha with `rho_inf`.
+    GeneralizedAlpha,
+}
+
+/// Initial condition in the config.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialConfig {
+    /// Static equilibrium under the mean load.
+    #[default]
+    Static,
+    /// Everything zero.
+    Zero,
+    /// `initial_u` and `initial_v`.
+    Given,
+}
+
+/// `[integrator]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorConfig {
+    /// Scheme.
+    #[serde(default)]
+    pub method: MethodConfig,
+    /// Spectral radius at infinity for generalized-alpha.
+    pub rho_inf: Option<f64>,
+    /// Time step (s).
+    pub dt_s: f64,
+    /// Duration (s).
+    pub duration_s: f64,
+    /// Output interval (s), a multiple of dt.
+    pub output_interval_s: f64,
+    /// Newton tolerance on the displacement correction (m).
+    pub newton_tolerance_m: Option<f64>,
+    /// Initial condition.
+    #[serde(default)]
+    pub initial: InitialConfig,
+    /// Initial displacements (m, rad) for `given`.
+    pub initial_u: Option<[f64; 6]>,
+    /// Initial velocity perturbations (m/s, rad/s) for `given`.
+    pub initial_v: Option<[f64; 6]>,
 }
 
 /// `[pair]`: module, rack and mounting.
@@ -347,44 +546,81 @@ impl Loaded {
         let model = match s.scale {
             Some(sc) => model
                 .scaled_to(pair.centre_distance, sc.k_min_n_per_m, sc.k_max_n_per_m)
-                .map_err(|e| input_error(&self.path, e))?,
+                .map_err(|e| input_error(&self.path, map_field(e)))?,
             None => model,
         };
         Ok((model, direct))
     }
 }
 
-/// Renames the library's SI field names to the config's keys with units.
-fn map_field(e: geardyn::Error) -> String {
-    let text = e.to_string();
-    let renames = [
-        ("`module`", "`pair.module_mm` (shown in m)"),
-        ("`face_width`", "`pair.face_width_mm` (shown in m)"),
+/// The config key (with its unit) of a library field, and the unit the library reports.
+fn config_key(field: &str) -> (String, Option<&'static str>) {
+    let fixed: &[(&str, &str, Option<&'static str>)] = &[
+        ("module", "pair.module_mm", Some("m")),
+        ("face_width", "pair.face_width_mm", Some("m")),
+        ("centre_distance", "pair.centre_distance_mm", Some("m")),
         (
-            "`centre_distance`",
-            "`pair.centre_distance_mm` (shown in m)",
+            "rack.pressure_angle",
+            "pair.pressure_angle_deg",
+            Some("rad"),
         ),
-        (
-            "`rack.pressure_angle`",
-            "`pair.pressure_angle_deg` (shown in rad)",
-        ),
-        ("`rack.addendum_coeff`", "`pair.addendum_coeff`"),
-        ("`rack.dedendum_coeff`", "`pair.dedendum_coeff`"),
-        ("`rack.tip_radius_coeff`", "`pair.rack_tip_radius_coeff`"),
-        (".bore_radius`", ".bore_radius_mm` (shown in m)"),
-        (".mass`", ".mass_kg`"),
-        (".inertia`", ".inertia_kg_m2`"),
-        (
-            ".material.youngs_modulus`",
-            ".material.youngs_modulus_gpa` (shown in Pa)",
-        ),
-        (".material.density`", ".material.density_kg_m3`"),
+        ("rack.addendum_coeff", "pair.addendum_coeff", None),
+        ("rack.dedendum_coeff", "pair.dedendum_coeff", None),
+        ("rack.tip_radius_coeff", "pair.rack_tip_radius_coeff", None),
+        ("load_torque", "operating.load_torque_n_m", None),
+        ("drive_torque", "operating.drive_torque_n_m", None),
+        ("gravity", "operating.gravity_m_s2", None),
+        ("speeds.pinion", "operating.pinion_speed_rad_s", None),
+        ("speeds.gear", "operating.gear_speed_rad_s", None),
+        ("mesh.half_backlash", "mesh.half_backlash_um", Some("m")),
     ];
-    let mut out = text;
-    for (a, b) in renames {
-        out = out.replace(a, b);
+    for (lib, key, unit) in fixed {
+        if field == *lib {
+            return (key.to_string(), *unit);
+        }
     }
-    out
+    let suffixes: &[(&str, &str, Option<&'static str>)] = &[
+        (".bore_radius", ".bore_radius_mm", Some("m")),
+        (".mass", ".mass_kg", None),
+        (".inertia", ".inertia_kg_m2", None),
+        (
+            ".material.youngs_modulus",
+            ".material.youngs_modulus_gpa",
+            Some("Pa"),
+        ),
+        (".material.density", ".material.density_kg_m3", None),
+        (".kx", ".kx_n_per_m", None),
+        (".ky", ".ky_n_per_m", None),
+        (".cx", ".cx_n_s_per_m", None),
+        (".cy", ".cy_n_s_per_m", None),
+        (".moment", ".moment_kg_m", None),
+    ];
+    for (lib, key, unit) in suffixes {
+        if let Some(stem) = field.strip_suffix(lib) {
+            return (format!("{stem}{key}"), *unit);
+        }
+    }
+    (field.to_string(), None)
+}
+
+/// Renames the library's SI field names to the config's keys with units.
+pub fn map_field(e: geardyn::Error) -> String {
+    match e {
+        geardyn::Error::InvalidInput {
+            field,
+            value,
+            reason,
+            allowed,
+        } => {
+            let (key, unit) = config_key(&field);
+            let shown = match unit {
+                Some(u) => format!("{value} {u} (in SI units)"),
+                None => value,
+            };
+            format!("invalid input `{key}` = {shown}: {reason} (allowed: {allowed})")
+        }
+        other => other.to_string(),
+    }
 }
 
 /// Reads a CSV of two numeric columns with one header line.
@@ -420,4 +656,189 @@ pub fn read_two_column_csv(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
         }
     }
     Ok((a, b))
+}
+
+/// Everything a simulation needs, converted to SI.
+pub struct Simulation {
+    /// The model.
+    pub model: geardyn::model::GearPairModel,
+    /// Integration settings.
+    pub settings: geardyn::integrate::Settings,
+    /// Initial condition.
+    pub initial: geardyn::integrate::InitialCondition,
+}
+
+impl Loaded {
+    fn need<'a, T>(&self, v: &'a Option<T>, section: &str) -> Result<&'a T> {
+        v.as_ref().ok_or_else(|| {
+            input_error(
+                &self.path,
+                format!("section `[{section}]` is missing: a simulation needs [operating], [mesh], [supports.pinion], [supports.gear] and [integrator]"),
+            )
+        })
+    }
+
+    /// The dynamic model and its integration settings.
+    pub fn simulation(&self) -> Result<Simulation> {
+        use geardyn::integrate::{InitialCondition, Method, Settings};
+        use geardyn::model::*;
+        let c = &self.config;
+        let pair = self.pair()?;
+        let (stiffness, _) = self.mesh_stiffness(&pair)?;
+        let op = self.need(&c.operating, "operating")?;
+        let mesh = self.need(&c.mesh, "mesh")?;
+        let sup = self.need(&c.supports, "supports")?;
+        let int = self.need(&c.integrator, "integrator")?;
+        let bad = |field: &str, value: String, why: &str| {
+            input_error(&self.path, format!("`{field}` = {value}: {why}"))
+        };
+        let ratio = pair.gear.base_radius / pair.pinion.base_radius;
+        let wp = op.pinion_speed_rad_s;
+        if !wp.is_finite() {
+            return Err(bad(
+                "operating.pinion_speed_rad_s",
+                wp.to_string(),
+                "must be finite",
+            ));
+        }
+        let wg = op.gear_speed_rad_s.unwrap_or(-wp / ratio);
+        let tp = op.drive_torque_n_m;
+        let tg = op.load_torque_n_m.unwrap_or(tp * ratio);
+        let support = |s: &SupportConfig| Support {
+            kx: s.kx_n_per_m,
+            ky: s.ky_n_per_m,
+            cx: s.cx_n_s_per_m,
+            cy: s.cy_n_s_per_m,
+        };
+        let unb = |u: &OneUnbalance| Unbalance {
+            moment: u.moment_kg_m,
+            phase: u.phase_deg.to_radians(),
+        };
+        let ste = match c.ste.model {
+            SteKind::None => StaticTransmissionError::None,
+            SteKind::Harmonic => {
+                if c.ste.amplitudes_um.is_empty()
+                    || c.ste.amplitudes_um.iter().any(|a| !a.is_finite())
+                {
+                    return Err(bad(
+                        "ste.amplitudes_um",
+                        format!("{:?}", c.ste.amplitudes_um),
+                        "the harmonic model needs finite amplitudes, one per mesh harmonic",
+                    ));
+                }
+                StaticTransmissionError::Harmonic {
+                    mesh_frequency: wp.abs() * pair.pinion.teeth as f64,
+                    amplitudes: c.ste.amplitudes_um.iter().map(|a| a * 1e-6).collect(),
+                    phases: c.ste.phases_deg.iter().map(|p| p.to_radians()).collect(),
+                }
+            }
+            SteKind::Random => {
+                let (Some(rms), Some(band), Some(n), Some(seed)) =
+                    (c.ste.rms_um, c.ste.band_rad_s, c.ste.components, c.ste.seed)
+                else {
+                    return Err(bad(
+                        "ste",
+                        "random".into(),
+                        "the random model needs rms_um, band_rad_s = [lo, hi], components and seed",
+                    ));
+                };
+                StaticTransmissionError::random(rms * 1e-6, band[0], band[1], n, seed)
+                    .map_err(|e| input_error(&self.path, e))?
+            }
+            SteKind::Table => {
+                let Some(file) = &c.ste.file else {
+                    return Err(bad(
+                        "ste.file",
+                        "none".into(),
+                        "the table model needs `file`, a CSV with columns t_s,e_um",
+                    ));
+                };
+                let path = self.path.parent().unwrap_or(Path::new(".")).join(file);
+                let (t, e) = read_two_column_csv(&path)?;
+                StaticTransmissionError::table(
+                    t,
+                    e.iter().map(|x| x * 1e-6).collect(),
+                    c.ste.period_s,
+                )
+                .map_err(|e| input_error(&self.path, e))?
+            }
+        };
+        let params = SystemParams {
+            pair,
+            stiffness,
+            mesh_law: match mesh.law {
+                LawConfig::Paper => MeshLaw::Paper,
+                LawConfig::Exact => MeshLaw::Exact,
+            },
+            mesh_damping_ratio: mesh.damping_ratio,
+            half_backlash: mesh.half_backlash_um * 1e-6,
+            supports: [support(&sup.pinion), support(&sup.gear)],
+            unbalance: [unb(&c.unbalance.pinion), unb(&c.unbalance.gear)],
+            gravity: op.gravity_m_s2,
+            drive_torque: tp,
+            load_torque: tg,
+            speeds: [wp, wg],
+            ste,
+            mesh_enabled: true,
+        };
+        let model =
+            GearPairModel::new(params).map_err(|e| input_error(&self.path, map_field(e)))?;
+        let method = match int.method {
+            MethodConfig::Newmark => Method::default(),
+            MethodConfig::GeneralizedAlpha => Method::GeneralizedAlpha {
+                rho_inf: int.rho_inf.ok_or_else(|| {
+                    bad(
+                        "integrator.rho_inf",
+                        "none".into(),
+                        "generalized_alpha needs rho_inf in [0, 1]",
+                    )
+                })?,
+            },
+        };
+        let dt = int.dt_s;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(bad(
+                "integrator.dt_s",
+                dt.to_string(),
+                "must be finite and > 0",
+            ));
+        }
+        let k = int.output_interval_s / dt;
+        if !(k.is_finite() && k >= 0.999_999) || (k - k.round()).abs() > 1e-6 * k.max(1.0) {
+            return Err(bad(
+                "integrator.output_interval_s",
+                int.output_interval_s.to_string(),
+                &format!("must be a whole multiple of dt_s = {dt:e} (at least dt)"),
+            ));
+        }
+        let steps = (int.duration_s / dt).round();
+        let settings = Settings {
+            dt,
+            duration: int.duration_s,
+            method,
+            record_every: k.round() as u64,
+            newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
+            progress_every: ((steps / 1000.0) as u64).max(1000),
+            ..Settings::default()
+        };
+        let initial = match int.initial {
+            InitialConfig::Static => InitialCondition::StaticEquilibrium,
+            InitialConfig::Zero => InitialCondition::Zero,
+            InitialConfig::Given => InitialCondition::Given {
+                u: int.initial_u.ok_or_else(|| {
+                    bad(
+                        "integrator.initial_u",
+                        "none".into(),
+                        "`given` needs initial_u (6 values, m and rad)",
+                    )
+                })?,
+                v: int.initial_v.unwrap_or([0.0; 6]),
+            },
+        };
+        Ok(Simulation {
+            model,
+            settings,
+            initial,
+        })
+    }
 }

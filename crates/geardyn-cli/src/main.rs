@@ -3,7 +3,9 @@
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
 mod config;
+mod output;
 mod plot;
+mod simulate_cmd;
 mod stiffness_cmd;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +40,18 @@ enum Command {
         #[arg(long)]
         term_study: bool,
     },
+    /// Integrate the 6-DOF gear-pair dynamics and write response.csv,
+    /// response.npz (one array per channel, SI units) and run.json.
+    Simulate {
+        /// The TOML configuration (e.g. examples/paper/sim1.toml).
+        config: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -56,6 +70,7 @@ fn main() -> ExitCode {
             out,
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
+        Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

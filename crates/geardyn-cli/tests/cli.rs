@@ -246,3 +246,164 @@ fn missing_file_is_bad_input() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.toml"));
 }
+
+/// The paper's simulation 1, coarse and short, for end-to-end runs.
+fn fast_sim1(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let base = std::fs::read_to_string(repo_root().join("examples/paper/sim1.toml")).unwrap();
+    let text = base
+        .replace("dt_s = 1.0e-9", "dt_s = 1.0e-7")
+        .replace("duration_s = 0.125", "duration_s = 0.002");
+    let p = dir.join("sim.toml");
+    std::fs::write(&p, edit(text)).unwrap();
+    p
+}
+
+fn read_npy_f64(bytes: &[u8]) -> Vec<f64> {
+    assert_eq!(&bytes[..6], b"\x93NUMPY");
+    let hl = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + hl]).unwrap();
+    assert!(header.contains("'descr': '<f8'"), "{header}");
+    bytes[10 + hl..]
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+#[test]
+fn simulate_writes_csv_npz_and_json() {
+    let dir = tmp("simulate");
+    let cfg = fast_sim1(&dir, |s| s);
+    let out = dir.join("out");
+    let o = geardyn(&[
+        "simulate",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("response.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("t_s,x_p_m,y_p_m,phi_p_rad"));
+    // 0.002 s every 1e-5 s plus the initial row.
+    assert_eq!(lines.len(), 1 + 201);
+    let y_csv: Vec<f64> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    // The NPZ holds the same channel, at full precision.
+    let f = std::fs::File::open(out.join("response.npz")).unwrap();
+    let mut zip = zip::ZipArchive::new(f).unwrap();
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut zip.by_name("y_p_m.npy").unwrap(), &mut bytes).unwrap();
+    let y = read_npy_f64(&bytes);
+    assert_eq!(y.len(), 201);
+    for (a, b) in y.iter().zip(&y_csv) {
+        assert!((a - b).abs() <= 1e-11 * a.abs());
+    }
+    // Static start under the mean load: the pinion sags about 57 um.
+    assert!((y[0] + 57.4e-6).abs() < 0.1e-6, "{}", y[0]);
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["status"], "ok");
+    assert_eq!(run["stats"]["steps"], 20000);
+    assert!(run["stats"]["newton_iterations"].as_u64().unwrap() >= 20000);
+    assert_eq!(run["config"]["mesh"]["law"], "paper");
+    let freqs = run["derived"]["linear_natural_frequencies_rad_s"]
+        .as_array()
+        .unwrap();
+    assert_eq!(freqs.len(), 6);
+    assert!(!out.join(".partial").exists());
+}
+
+#[test]
+fn a_failed_run_keeps_its_rows_and_exits_1() {
+    let dir = tmp("simulate_fail");
+    let cfg = fast_sim1(&dir, |s| {
+        s.replace(
+            "model = \"none\"                    #",
+            "model = \"harmonic\"\namplitudes_um = [5000.0]\n#",
+        )
+        .replace("duration_s = 0.002", "duration_s = 0.05")
+    });
+    let out = dir.join("out");
+    let o = geardyn(&[
+        "simulate",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("runaway") && err.contains("step"), "{err}");
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["status"], "failed");
+    let rows = run["rows"].as_u64().unwrap();
+    let csv = std::fs::read_to_string(out.join("response.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, rows + 1);
+}
+
+#[test]
+fn bad_dynamic_input_exits_2() {
+    let dir = tmp("simulate_bad");
+    for (name, edit, field) in [
+        (
+            "interval",
+            Box::new(|s: String| {
+                s.replace("output_interval_s = 1.0e-5", "output_interval_s = 1.5e-7")
+            }) as Box<dyn Fn(String) -> String>,
+            "integrator.output_interval_s",
+        ),
+        (
+            "no_mesh",
+            Box::new(|s: String| s.replace("[mesh]", "[meshx]")),
+            "meshx",
+        ),
+        (
+            "damping",
+            Box::new(|s: String| s.replace("damping_ratio = 0.07", "damping_ratio = -0.07")),
+            "mesh.damping_ratio",
+        ),
+        (
+            "torques",
+            Box::new(|s: String| {
+                s.replace(
+                    "drive_torque_n_m = 300.0",
+                    "drive_torque_n_m = 300.0\nload_torque_n_m = 700.0",
+                )
+            }),
+            "operating.load_torque_n_m",
+        ),
+        (
+            "dt",
+            Box::new(|s: String| s.replace("dt_s = 1.0e-7", "dt_s = 0.0")),
+            "integrator.dt_s",
+        ),
+        (
+            "rho",
+            Box::new(|s: String| {
+                s.replace("method = \"newmark\"", "method = \"generalized_alpha\"")
+            }),
+            "integrator.rho_inf",
+        ),
+    ] {
+        let cfg = fast_sim1(&dir, edit);
+        let o = geardyn(&[
+            "simulate",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join(name).to_str().unwrap(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(field), "{name}: `{field}` not in {err}");
+    }
+}

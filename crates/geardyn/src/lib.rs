@@ -16,6 +16,7 @@
 //! assert!((pair.contact_ratio() - 1.670).abs() < 1e-3);
 //! ```
 
+pub mod analysis;
 pub mod error;
 pub mod geometry;
 pub mod integrate;

@@ -1,0 +1,188 @@
+//! Result files: streamed CSV and NPZ (one float64 array per channel), written
+//! under temporary names and renamed when complete, so that a killed run
+//! never leaves a file that looks finished.
+
+use anyhow::{Context, Result};
+use geardyn::integrate::{Record, RecordSink};
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// Channel names (with units) in file order.
+pub const CHANNELS: [&str; 19] = [
+    "t_s",
+    "x_p_m",
+    "y_p_m",
+    "phi_p_rad",
+    "x_g_m",
+    "y_g_m",
+    "phi_g_rad",
+    "vx_p_m_s",
+    "vy_p_m_s",
+    "wphi_p_rad_s",
+    "vx_g_m_s",
+    "vy_g_m_s",
+    "wphi_g_rad_s",
+    "dte_m",
+    "mesh_force_n",
+    "k_mesh_n_per_m",
+    "contact",
+    "centre_distance_m",
+    "pressure_angle_rad",
+];
+
+/// The extra channel after [`CHANNELS`].
+pub const LAST_CHANNEL: &str = "half_backlash_m";
+
+fn values(r: &Record) -> [f64; 20] {
+    let m = &r.mesh;
+    [
+        r.t,
+        r.u[0],
+        r.u[1],
+        r.u[2],
+        r.u[3],
+        r.u[4],
+        r.u[5],
+        r.v[0],
+        r.v[1],
+        r.v[2],
+        r.v[3],
+        r.v[4],
+        r.v[5],
+        m.dte,
+        m.force,
+        m.stiffness,
+        m.contact.code() as f64,
+        m.centre_distance,
+        m.pressure_angle,
+        m.backlash,
+    ]
+}
+
+/// All channel names.
+pub fn channel_names() -> Vec<&'static str> {
+    let mut v = CHANNELS.to_vec();
+    v.push(LAST_CHANNEL);
+    v
+}
+
+/// Length of the fixed NPY header we write (a multiple of 64).
+const NPY_HEADER: usize = 128;
+
+fn npy_header(n: u64) -> Vec<u8> {
+    let dict = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({n},), }}");
+    let mut h = Vec::with_capacity(NPY_HEADER);
+    h.extend_from_slice(b"\x93NUMPY\x01\x00");
+    let len = (NPY_HEADER - 10) as u16;
+    h.extend_from_slice(&len.to_le_bytes());
+    h.extend_from_slice(dict.as_bytes());
+    while h.len() < NPY_HEADER - 1 {
+        h.push(b' ');
+    }
+    h.push(b'\n');
+    h
+}
+
+/// Streams records into `response.csv` and per-channel NPY files that become `response.npz`.
+pub struct FileSink {
+    dir: PathBuf,
+    csv: BufWriter<File>,
+    npy: Vec<BufWriter<File>>,
+    rows: u64,
+    progress: Option<indicatif::ProgressBar>,
+}
+
+impl FileSink {
+    /// Opens the temporary files in `dir`.
+    pub fn create(dir: &Path, progress: Option<indicatif::ProgressBar>) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+        let tmp = dir.join(".partial");
+        std::fs::create_dir_all(&tmp)?;
+        let mut csv = BufWriter::new(File::create(tmp.join("response.csv"))?);
+        writeln!(csv, "{}", channel_names().join(","))?;
+        let mut npy = Vec::new();
+        for name in channel_names() {
+            let mut f = BufWriter::new(File::create(tmp.join(format!("{name}.npy")))?);
+            f.write_all(&npy_header(0))?;
+            npy.push(f);
+        }
+        Ok(FileSink {
+            dir: dir.to_path_buf(),
+            csv,
+            npy,
+            rows: 0,
+            progress,
+        })
+    }
+
+    fn write(&mut self, r: &Record) -> std::io::Result<()> {
+        let v = values(r);
+        let mut line = String::with_capacity(400);
+        for (i, x) in v.iter().enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            if i == 16 {
+                line.push_str(&format!("{}", *x as i8));
+            } else {
+                line.push_str(&format!("{x:.12e}"));
+            }
+        }
+        line.push('\n');
+        self.csv.write_all(line.as_bytes())?;
+        for (f, x) in self.npy.iter_mut().zip(v.iter()) {
+            f.write_all(&x.to_le_bytes())?;
+        }
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Completes the files: patches the NPY headers, zips them into response.npz and
+    /// renames everything into place. Returns the number of rows.
+    pub fn finish(mut self) -> Result<u64> {
+        let tmp = self.dir.join(".partial");
+        self.csv.flush()?;
+        drop(self.csv);
+        let names = channel_names();
+        for f in self.npy.drain(..) {
+            let mut file = f.into_inner().map_err(|e| e.into_error())?;
+            file.seek(SeekFrom::Start(0))?;
+            file.write_all(&npy_header(self.rows))?;
+            file.sync_all()?;
+        }
+        let npz_tmp = tmp.join("response.npz");
+        {
+            let out = File::create(&npz_tmp)?;
+            let mut zip = zip::ZipWriter::new(out);
+            let opts = zip::write::SimpleFileOptions::default()
+                .compression_method(zip::CompressionMethod::Stored)
+                .large_file(true);
+            for name in &names {
+                zip.start_file(format!("{name}.npy"), opts)?;
+                let mut src = File::open(tmp.join(format!("{name}.npy")))?;
+                std::io::copy(&mut src, &mut zip)?;
+            }
+            zip.finish()?;
+        }
+        std::fs::rename(&npz_tmp, self.dir.join("response.npz"))?;
+        std::fs::rename(tmp.join("response.csv"), self.dir.join("response.csv"))?;
+        std::fs::remove_dir_all(&tmp)?;
+        Ok(self.rows)
+    }
+}
+
+impl RecordSink for FileSink {
+    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+        self.write(r)
+            .map_err(|e| format!("{}: {e}", self.dir.display()))
+    }
+
+    fn progress(&mut self, done: u64, total: u64) {
+        if let Some(p) = &self.progress {
+            p.set_length(total);
+            p.set_position(done);
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! `geardyn simulate`: one time integration with streamed result files.
+
+use crate::config::{self, InputError};
+use crate::output::{channel_names, FileSink};
+use crate::stiffness_cmd::write_atomic;
+use anyhow::Result;
+use geardyn::integrate::{simulate, static_equilibrium, InitialCondition};
+use serde_json::json;
+use std::path::Path;
+
+/// Maps a library error: bad input exits 2, a failed run 1.
+pub fn lib_error(path: &Path, e: geardyn::Error) -> anyhow::Error {
+    match e {
+        geardyn::Error::InvalidInput { .. } | geardyn::Error::InvalidTable { .. } => {
+            config::input_error(path, config::map_field(e))
+        }
+        other => anyhow::Error::new(other),
+    }
+}
+
+/// Runs `geardyn simulate`.
+pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
+    let loaded = config::load(path)?;
+    let sim = loaded.simulation()?;
+    let model = &sim.model;
+    let s = &sim.settings;
+    // Check the start before opening any file.
+    let u0 = match sim.initial {
+        InitialCondition::StaticEquilibrium => {
+            Some(static_equilibrium(model).map_err(|e| lib_error(path, e))?)
+        }
+        _ => None,
+    };
+    let steps = s.steps();
+    let bar = if quiet {
+        None
+    } else {
+        let b = indicatif::ProgressBar::new(steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent}% {pos}/{len} steps, eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        Some(b)
+    };
+    let mut sink = FileSink::create(out, bar.clone())?;
+    let result = simulate(model, s, &sim.initial, &mut sink);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let rows = sink.finish()?;
+    // Linear natural frequencies about the static state with the mean mesh stiffness.
+    let modes = u0.map(|u| {
+        let (_, _, k_mean) = model
+            .params
+            .stiffness
+            .extremes(model.params.pair.centre_distance, 4096);
+        model.linearise_numeric(0.0, &u, k_mean).modes().frequencies
+    });
+    let p = &model.params;
+    let mut info = json!({
+        "config_file": path.display().to_string(),
+        "config": loaded.config,
+        "derived": {
+            "masses_kg": model.masses(),
+            "inertias_kg_m2": model.inertias(),
+            "base_radii_m": model.base_radii(),
+            "speeds_rad_s": p.speeds,
+            "torques_n_m": [p.drive_torque, p.load_torque],
+            "mesh_frequency_rad_s": model.mesh_frequency(),
+            "contact_ratio": p.pair.contact_ratio(),
+            "static_equilibrium": u0,
+            "linear_natural_frequencies_rad_s": modes,
+            "dt_s": s.dt,
+            "steps": steps,
+            "record_every": s.record_every,
+        },
+        "channels": channel_names(),
+        "rows": rows,
+    });
+    match &result {
+        Ok(st) => {
+            info["status"] = json!("ok");
+            info["stats"] = json!({
+                "steps": st.steps,
+                "newton_iterations": st.newton_iterations,
+                "max_newton_iterations_in_a_step": st.max_newton_iterations,
+                "contact_losses": st.contact_losses,
+                "back_contacts": st.back_contacts,
+                "records": st.records,
+                "wall_time_s": st.wall_time_s,
+                "ns_per_step": st.wall_time_s / st.steps.max(1) as f64 * 1e9,
+            });
+        }
+        Err(e) => {
+            info["status"] = json!("failed");
+            info["error"] = json!(e.to_string());
+        }
+    }
+    write_atomic(
+        &out.join("run.json"),
+        serde_json::to_string_pretty(&info)?.as_bytes(),
+    )?;
+    match result {
+        Ok(st) => {
+            println!(
+                "geardyn simulate: {} steps of {:e} s in {:.2} s ({:.0} ns/step), {} Newton iterations, {} contact losses",
+                st.steps,
+                s.dt,
+                st.wall_time_s,
+                st.wall_time_s / st.steps.max(1) as f64 * 1e9,
+                st.newton_iterations,
+                st.contact_losses
+            );
+            println!(
+                "  wrote {rows} rows to {0}/response.csv, {0}/response.npz, and {0}/run.json",
+                out.display()
+            );
+            Ok(())
+        }
+        Err(e) => {
+            eprintln!("the {rows} rows recorded before the failure are in {}/response.csv and response.npz", out.display());
+            Err(match e {
+                geardyn::Error::InvalidInput { .. } => anyhow::Error::new(InputError(format!(
+                    "{}: {}",
+                    path.display(),
+                    config::map_field(e)
+                ))),
+                other => anyhow::Error::new(other),
+            })
+        }
+    }
+}

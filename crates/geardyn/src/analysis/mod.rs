@@ -1,0 +1,3 @@
+//! Analyses of recorded responses.
+
+pub mod spectrum;
