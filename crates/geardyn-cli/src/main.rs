@@ -5,6 +5,7 @@
 mod config;
 mod output;
 mod plot;
+mod reproduce_cmd;
 mod simulate_cmd;
 mod stiffness_cmd;
 
@@ -52,6 +53,82 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Reproduce a published result: `geardyn reproduce paper` runs the founding
+    /// paper's Table 2 and prints its Table 3 beside the paper's values.
+    Reproduce {
+        /// What to reproduce (only `paper`).
+        #[arg(value_enum)]
+        target: Target,
+        /// Mesh-law form: paper (as the paper) or exact.
+        #[arg(long, value_enum, default_value_t = Law::Paper)]
+        law: Law,
+        /// Integration step (s); default the paper's 1e-9 (1e-7 with --fast).
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Coarse step 1e-7 s (docs/validation/paper.md shows it gives the same table).
+        #[arg(long)]
+        fast: bool,
+        /// DFT window length (s): 0.125 gives the paper's 8 Hz bins.
+        #[arg(long, default_value_t = 0.125)]
+        window_s: f64,
+        /// Start-up time to skip before the window (s).
+        #[arg(long, default_value_t = 0.0)]
+        skip_s: f64,
+        /// Window function.
+        #[arg(long, value_enum, default_value_t = WindowArg::Rectangular)]
+        window: WindowArg,
+        /// Initial condition: static equilibrium under the mean load, or all zero.
+        #[arg(long, value_enum, default_value_t = Initial::Static)]
+        initial: Initial,
+        /// Threads (0: all cores); results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Write table3.csv, table3_paper_bins.csv, table3.md, figure2.png/.svg, reproduce.json here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print JSON instead of the Markdown tables.
+        #[arg(long)]
+        json: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+/// What `reproduce` can reproduce.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Target {
+    /// The founding paper's Tables 2 and 3 and Figure 2.
+    Paper,
+}
+
+/// Mesh-law form on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Law {
+    /// As the paper writes it.
+    Paper,
+    /// Exact involute kinematics.
+    Exact,
+}
+
+/// Initial condition on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Initial {
+    /// Static equilibrium under the mean load.
+    Static,
+    /// Zero displacements, nominal speeds.
+    Zero,
+}
+
+/// Window function on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum WindowArg {
+    /// None (the paper's DFT).
+    Rectangular,
+    /// Hann.
+    Hann,
+    /// Flat-top.
+    FlatTop,
 }
 
 fn main() -> ExitCode {
@@ -71,6 +148,41 @@ fn main() -> ExitCode {
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
         Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
+        Command::Reproduce {
+            target: Target::Paper,
+            law,
+            dt,
+            fast,
+            window_s,
+            skip_s,
+            window,
+            initial,
+            threads,
+            out,
+            json,
+            quiet,
+        } => reproduce_cmd::run(&reproduce_cmd::Args {
+            law: match law {
+                Law::Paper => geardyn::model::MeshLaw::Paper,
+                Law::Exact => geardyn::model::MeshLaw::Exact,
+            },
+            dt: dt.unwrap_or(if fast { reproduce_cmd::FAST_DT } else { 1e-9 }),
+            window_length: window_s,
+            skip: skip_s,
+            window: match window {
+                WindowArg::Rectangular => geardyn::analysis::spectrum::Window::Rectangular,
+                WindowArg::Hann => geardyn::analysis::spectrum::Window::Hann,
+                WindowArg::FlatTop => geardyn::analysis::spectrum::Window::FlatTop,
+            },
+            initial: match initial {
+                Initial::Static => geardyn::integrate::InitialCondition::StaticEquilibrium,
+                Initial::Zero => geardyn::integrate::InitialCondition::Zero,
+            },
+            threads,
+            out,
+            json,
+            quiet,
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

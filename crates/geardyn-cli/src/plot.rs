@@ -132,3 +132,107 @@ pub fn stiffness_plots(dir: &Path, data: &[Sample], factor: f64) -> Result<()> {
     write_atomic(&dir.join("mesh_stiffness.svg"), svg.as_bytes())?;
     Ok(())
 }
+
+fn draw_figure2<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    r: &geardyn::analysis::paper::CaseResult,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting failed: {x}");
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(&format!("Simulation {}: displacement DFTs (markers: o rotation speed, triangle mesh frequency, x natural frequencies)", r.sim), ("sans-serif", 18)).map_err(e)?;
+    let spectra = r
+        .spectra
+        .as_ref()
+        .ok_or_else(|| anyhow!("no spectra kept for simulation {}", r.sim))?;
+    let panels = root.split_evenly((2, 2));
+    // (a) pinion x, (b) pinion y, (c) gear x, (d) gear y; spectra are stored y_p, x_p, y_g, x_g.
+    let order = [
+        (1usize, "(a) pinion, x", 0usize),
+        (0, "(b) pinion, y", 0),
+        (3, "(c) gear, x", 1),
+        (2, "(d) gear, y", 1),
+    ];
+    let f_max = 30_000.0;
+    for (panel, (idx, title, body)) in panels.iter().zip(order) {
+        let s = &spectra[idx];
+        let pts: Vec<(f64, f64)> = s
+            .frequencies
+            .iter()
+            .zip(&s.amplitudes)
+            .filter(|(f, _)| **f > 0.0 && **f <= f_max)
+            .map(|(f, a)| (*f, a * 1e6))
+            .collect();
+        let y_max = pts.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15 + 1e-12;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..f_max, 0.0..y_max)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency [rad/s]")
+            .y_desc("amplitude [um]")
+            .x_labels(7)
+            .draw()
+            .map_err(e)?;
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), BLUE.stroke_width(1)))
+            .map_err(e)?;
+        let at = |f: f64| s.amplitude_at(f);
+        let (fr, ar) = at(r.rotation_frequencies[body]);
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (fr, ar * 1e6),
+                5,
+                RED.stroke_width(2),
+            )))
+            .map_err(e)?;
+        for h in 1..=2 {
+            let (fm, am) = at(r.mesh_frequency * h as f64);
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    (fm, am * 1e6),
+                    6,
+                    GREEN.filled(),
+                )))
+                .map_err(e)?;
+        }
+        for &w in r.natural_frequencies.iter().skip(1) {
+            if w <= f_max {
+                let (fnat, an) = at(w);
+                chart
+                    .draw_series(std::iter::once(Cross::new(
+                        (fnat, an * 1e6),
+                        5,
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `figure2.png` and `figure2.svg`: the four DFT panels of one simulation with markers.
+pub fn figure2(dir: &Path, r: &geardyn::analysis::paper::CaseResult) -> Result<()> {
+    let (w, h) = (1200u32, 860u32);
+    let png = dir.join("figure2.partial.png");
+    {
+        let root = BitMapBackend::new(&png, (w, h)).into_drawing_area();
+        draw_figure2(&root, r)?;
+    }
+    std::fs::rename(&png, dir.join("figure2.png"))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        draw_figure2(&root, r)?;
+    }
+    write_atomic(&dir.join("figure2.svg"), svg.as_bytes())?;
+    Ok(())
+}

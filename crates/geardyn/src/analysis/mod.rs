@@ -1,3 +1,5 @@
 //! Analyses of recorded responses.
 
+pub mod doe;
+pub mod paper;
 pub mod spectrum;

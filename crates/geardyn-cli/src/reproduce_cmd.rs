@@ -1,0 +1,248 @@
+//! `geardyn reproduce paper`: the paper's Tables 2 and 3 and Figure 2.
+
+use crate::plot;
+use crate::stiffness_cmd::write_atomic;
+use anyhow::{anyhow, Result};
+use geardyn::analysis::paper::{reproduce, CaseResult, PaperOptions, CHANNELS, PAPER_TABLE_3};
+use geardyn::analysis::spectrum::Window;
+use geardyn::model::MeshLaw;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::sync::Mutex;
+
+/// The step of the fast mode (s).
+pub const FAST_DT: f64 = 1e-7;
+
+/// Options of the command.
+pub struct Args {
+    /// Mesh-law form.
+    pub law: MeshLaw,
+    /// Step (s).
+    pub dt: f64,
+    /// Window (s).
+    pub window_length: f64,
+    /// Skipped start-up (s).
+    pub skip: f64,
+    /// Window function.
+    pub window: Window,
+    /// Initial condition.
+    pub initial: geardyn::integrate::InitialCondition,
+    /// Threads (0: all).
+    pub threads: usize,
+    /// Output folder.
+    pub out: Option<std::path::PathBuf>,
+    /// Print JSON.
+    pub json: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+fn csv_header() -> &'static str {
+    "sim,amp_yp_um,amp_xp_um,amp_yg_um,amp_xg_um,freq_yp_rad_s,freq_xp_rad_s,freq_yg_rad_s,freq_xg_rad_s"
+}
+
+fn table_csv(results: &[CaseResult], paper_bins: bool) -> String {
+    let mut s = String::from(csv_header());
+    s.push('\n');
+    for r in results {
+        let _ = write!(s, "{}", r.sim);
+        for p in &r.peaks {
+            let a = if paper_bins {
+                p.paper_bin_amplitude
+            } else {
+                p.amplitude
+            };
+            let _ = write!(s, ",{:.6}", a * 1e6);
+        }
+        for p in &r.peaks {
+            let f = if paper_bins {
+                p.paper_bin_frequency
+            } else {
+                p.frequency
+            };
+            let _ = write!(s, ",{:.2}", f);
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn pct(a: f64, b: f64) -> String {
+    if b == 0.0 {
+        "n/a".into()
+    } else {
+        format!("{:+.1} %", (a - b) / b * 100.0)
+    }
+}
+
+fn markdown(results: &[CaseResult], opts: &PaperOptions) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Reproduced Table 3 ({:?} mesh law, dt = {:e} s, window {} s after {} s, {:?} window, initial condition {:?}). Each cell: geardyn's highest peak, then the paper's value.\n",
+        opts.mesh_law, opts.dt, opts.window_length, opts.skip, opts.window, opts.initial
+    );
+    let _ = writeln!(
+        s,
+        "| sim | {} | {} |",
+        CHANNELS
+            .map(|(n, _)| format!("amp {n} um (paper)"))
+            .join(" | "),
+        CHANNELS
+            .map(|(n, _)| format!("freq {n} rad/s (paper)"))
+            .join(" | ")
+    );
+    let _ = writeln!(s, "|---|{}", "---|".repeat(8));
+    for r in results {
+        let t = PAPER_TABLE_3[r.sim - 1];
+        let _ = write!(s, "| {} |", r.sim);
+        for (c, p) in r.peaks.iter().enumerate() {
+            let _ = write!(s, " {:.3} ({:.3}) |", p.amplitude * 1e6, t[c]);
+        }
+        for (c, p) in r.peaks.iter().enumerate() {
+            let _ = write!(s, " {:.1} ({}) |", p.frequency, t[4 + c]);
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(s, "\nAmplitude in the bin where the paper found its peak (um), beside the paper's value and the difference:\n");
+    let _ = writeln!(
+        s,
+        "| sim | {} |",
+        CHANNELS.map(|(n, _)| format!("{n}")).join(" | ")
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for r in results {
+        let t = PAPER_TABLE_3[r.sim - 1];
+        let _ = write!(s, "| {} |", r.sim);
+        for (c, p) in r.peaks.iter().enumerate() {
+            let _ = write!(
+                s,
+                " {:.3} at {:.1} ({:.3}, {}) |",
+                p.paper_bin_amplitude * 1e6,
+                p.paper_bin_frequency,
+                t[c],
+                pct(p.paper_bin_amplitude * 1e6, t[c])
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Runs the command.
+pub fn run(a: &Args) -> Result<()> {
+    let opts = PaperOptions {
+        mesh_law: a.law,
+        dt: a.dt,
+        window_length: a.window_length,
+        skip: a.skip,
+        window: a.window,
+        initial: a.initial,
+        ..PaperOptions::default()
+    };
+    let bar = (!a.quiet).then(|| {
+        let b = indicatif::ProgressBar::new(8);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} simulations {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        b.set_message(format!("(dt = {:e} s)", a.dt));
+        b.tick();
+        b
+    });
+    let saved = Mutex::new(());
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir.join("cases"))?;
+    }
+    let clock = std::time::Instant::now();
+    let results = reproduce(&opts, a.threads, &[4], |sim, r| {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+        // Save each case as soon as it is done.
+        if let (Some(dir), Ok(res)) = (&a.out, r) {
+            let _guard = saved.lock();
+            let v = case_json(res);
+            let _ = write_atomic(
+                &dir.join("cases").join(format!("sim{sim}.json")),
+                v.to_string().as_bytes(),
+            );
+        }
+    });
+    let wall = clock.elapsed().as_secs_f64();
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let mut ok = Vec::new();
+    for r in results {
+        ok.push(r.map_err(|e| anyhow!("a simulation failed: {e}"))?);
+    }
+    let md = markdown(&ok, &opts);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary_json(&ok, &opts, wall))?
+        );
+    } else {
+        println!("{md}");
+        println!("{} simulations in {wall:.1} s", ok.len());
+    }
+    if let Some(dir) = &a.out {
+        write_atomic(&dir.join("table3.csv"), table_csv(&ok, false).as_bytes())?;
+        write_atomic(
+            &dir.join("table3_paper_bins.csv"),
+            table_csv(&ok, true).as_bytes(),
+        )?;
+        write_atomic(&dir.join("table3.md"), md.as_bytes())?;
+        write_atomic(
+            &dir.join("reproduce.json"),
+            serde_json::to_string_pretty(&summary_json(&ok, &opts, wall))?.as_bytes(),
+        )?;
+        let sim4 = ok
+            .iter()
+            .find(|r| r.sim == 4)
+            .ok_or_else(|| anyhow!("simulation 4 missing"))?;
+        plot::figure2(dir, sim4)?;
+        if !a.json {
+            println!("wrote {0}/table3.csv, table3_paper_bins.csv, table3.md, figure2.png, figure2.svg, reproduce.json, cases/", dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn case_json(r: &CaseResult) -> serde_json::Value {
+    json!({
+        "sim": r.sim,
+        "channels": CHANNELS.map(|(n, _)| n),
+        "amplitude_m": r.peaks.map(|p| p.amplitude),
+        "frequency_rad_s": r.peaks.map(|p| p.frequency),
+        "interpolated_frequency_rad_s": r.peaks.map(|p| p.interpolated_frequency),
+        "paper_bin_amplitude_m": r.peaks.map(|p| p.paper_bin_amplitude),
+        "paper_bin_frequency_rad_s": r.peaks.map(|p| p.paper_bin_frequency),
+        "natural_frequencies_rad_s": r.natural_frequencies,
+        "rotation_frequencies_rad_s": r.rotation_frequencies,
+        "mesh_frequency_rad_s": r.mesh_frequency,
+        "steps": r.stats.steps,
+        "newton_iterations": r.stats.newton_iterations,
+        "contact_losses": r.stats.contact_losses,
+        "wall_time_s": r.stats.wall_time_s,
+    })
+}
+
+fn summary_json(results: &[CaseResult], opts: &PaperOptions, wall: f64) -> serde_json::Value {
+    json!({
+        "mesh_law": format!("{:?}", opts.mesh_law),
+        "dt_s": opts.dt,
+        "window_s": opts.window_length,
+        "skip_s": opts.skip,
+        "window": format!("{:?}", opts.window),
+        "sample_interval_s": opts.sample_interval,
+        "initial": format!("{:?}", opts.initial),
+        "wall_time_s": wall,
+        "paper_table_3": PAPER_TABLE_3,
+        "cases": results.iter().map(case_json).collect::<Vec<_>>(),
+    })
+}

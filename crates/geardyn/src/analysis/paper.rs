@@ -1,0 +1,261 @@
+//! The founding paper's design of experiments (Tables 2 and 3): eight
+//! simulations, the highest DFT peak of each translation.
+
+use super::doe::{full_factorial, run_parallel, Case, Factor};
+use super::spectrum::{amplitude_spectrum, Spectrum, Window};
+use crate::error::{Error, Result};
+use crate::integrate::{simulate, InitialCondition, Record, RecordSink, Settings, Stats};
+use crate::model::{GearPairModel, MeshLaw, Vec6};
+use crate::presets::paper_system;
+
+/// The paper's Table 3: per simulation, amplitudes (um) of y_p, x_p, y_g, x_g,
+/// then the frequencies (rad/s) of the same four peaks.
+pub const PAPER_TABLE_3: [[f64; 8]; 8] = [
+    [1.456, 0.001, 0.578, 0.007, 13220.0, 13220.0, 2262.0, 2262.0],
+    [1.455, 0.260, 0.606, 0.007, 13220.0, 653.5, 2262.0, 2262.0],
+    [1.466, 0.001, 0.578, 0.054, 13220.0, 13220.0, 2262.0, 251.3],
+    [1.466, 0.259, 0.578, 0.054, 13220.0, 653.5, 2262.0, 251.3],
+    [1.374, 0.003, 0.615, 0.011, 13220.0, 13220.0, 1609.0, 1659.0],
+    [1.373, 0.525, 0.615, 0.011, 13220.0, 653.5, 1609.0, 1659.0],
+    [1.374, 0.003, 0.615, 0.110, 13220.0, 13220.0, 1609.0, 251.3],
+    [1.373, 0.525, 0.615, 0.110, 13220.0, 653.5, 1609.0, 251.3],
+];
+
+/// Table 3's channels in its column order, with their DOF index.
+pub const CHANNELS: [(&str, usize); 4] = [("y_p", 1), ("x_p", 0), ("y_g", 4), ("x_g", 3)];
+
+/// How to run and analyse the paper's cases.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperOptions {
+    /// Mesh-law form (the paper's by default).
+    pub mesh_law: MeshLaw,
+    /// Integration step (s); the paper used 1e-9.
+    pub dt: f64,
+    /// DFT window length (s); 0.125 s gives the paper's 8 Hz bins.
+    pub window_length: f64,
+    /// Start-up time skipped before the window (s); the paper skipped none.
+    pub skip: f64,
+    /// Sampling interval of the DFT (s), a multiple of dt.
+    pub sample_interval: f64,
+    /// Window function (the paper's DFT is rectangular).
+    pub window: Window,
+    /// Initial condition (the paper does not say; geardyn starts from the static equilibrium).
+    pub initial: InitialCondition,
+}
+
+impl Default for PaperOptions {
+    fn default() -> Self {
+        PaperOptions {
+            mesh_law: MeshLaw::Paper,
+            dt: 1e-9,
+            window_length: 0.125,
+            skip: 0.0,
+            sample_interval: 1e-5,
+            window: Window::Rectangular,
+            initial: InitialCondition::StaticEquilibrium,
+        }
+    }
+}
+
+/// The highest peak of one channel and its value in the paper's bin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelPeak {
+    /// Peak amplitude (m).
+    pub amplitude: f64,
+    /// Peak bin frequency (rad/s).
+    pub frequency: f64,
+    /// Peak frequency interpolated between bins (rad/s).
+    pub interpolated_frequency: f64,
+    /// Amplitude in the bin nearest the paper's peak frequency (m).
+    pub paper_bin_amplitude: f64,
+    /// That bin's frequency (rad/s).
+    pub paper_bin_frequency: f64,
+}
+
+/// One simulation's result.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    /// Simulation number 1 to 8.
+    pub sim: usize,
+    /// Peaks of y_p, x_p, y_g, x_g (Table 3's order).
+    pub peaks: [ChannelPeak; 4],
+    /// The four spectra, when asked for.
+    pub spectra: Option<Vec<Spectrum>>,
+    /// Linear natural frequencies about the static state, mean mesh stiffness (rad/s).
+    pub natural_frequencies: Vec6,
+    /// Pinion and gear rotation frequencies |Omega| (rad/s).
+    pub rotation_frequencies: [f64; 2],
+    /// Mesh frequency (rad/s).
+    pub mesh_frequency: f64,
+    /// Integration statistics.
+    pub stats: Stats,
+}
+
+/// The paper's Table 2 as a factorial design: pinion unbalance, gear unbalance,
+/// support stiffness, in the paper's order (simulation = case index + 1).
+pub fn table_2_design() -> (Vec<Factor>, Vec<Case>) {
+    let factors = vec![
+        Factor {
+            name: "unbalance.pinion.moment_kg_m".into(),
+            levels: vec![0.0, 1e-4],
+        },
+        Factor {
+            name: "unbalance.gear.moment_kg_m".into(),
+            levels: vec![0.0, 1e-4],
+        },
+        Factor {
+            name: "supports.stiffness_n_per_m".into(),
+            levels: vec![1e8, 5e7],
+        },
+    ];
+    let cases = full_factorial(&factors);
+    (factors, cases)
+}
+
+struct Samples {
+    first: u64,
+    n: usize,
+    count: u64,
+    data: Vec<[f64; 4]>,
+}
+
+impl RecordSink for Samples {
+    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+        let k = self.count;
+        self.count += 1;
+        if k >= self.first && self.data.len() < self.n {
+            self.data.push(CHANNELS.map(|(_, i)| r.u[i]));
+        }
+        Ok(())
+    }
+}
+
+impl PaperOptions {
+    fn validate(&self) -> Result<(u64, u64, usize)> {
+        let every = self.sample_interval / self.dt;
+        if !(every.is_finite()
+            && every >= 0.999_999
+            && (every - every.round()).abs() < 1e-6 * every)
+        {
+            return Err(Error::invalid(
+                "sample_interval_s",
+                self.sample_interval,
+                format!("must be a whole multiple of dt = {:e} s", self.dt),
+                "k * dt, k >= 1",
+            ));
+        }
+        let n = (self.window_length / self.sample_interval).round();
+        if !(16.0..1e9).contains(&n) {
+            return Err(Error::invalid(
+                "window_s",
+                self.window_length,
+                "too short for a spectrum",
+                "at least 16 samples",
+            ));
+        }
+        let first = (self.skip / self.sample_interval).round();
+        if !(first >= 0.0 && first.is_finite()) {
+            return Err(Error::invalid(
+                "skip_s",
+                self.skip,
+                "must be finite and >= 0",
+                ">= 0",
+            ));
+        }
+        Ok((every.round() as u64, first as u64, n as usize))
+    }
+}
+
+/// Runs simulation `sim` (1 to 8) and analyses it.
+pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<CaseResult> {
+    if !(1..=8).contains(&sim) {
+        return Err(Error::invalid(
+            "sim",
+            sim,
+            "the paper has simulations 1 to 8",
+            "1 to 8",
+        ));
+    }
+    let (every, first, n) = opts.validate()?;
+    let model = GearPairModel::new(paper_system(sim, opts.mesh_law))?;
+    let duration = (first as f64 + n as f64 - 1.0) * opts.sample_interval;
+    let settings = Settings {
+        dt: opts.dt,
+        duration: duration.max(opts.dt),
+        record_every: every,
+        progress_every: 0,
+        ..Settings::default()
+    };
+    let ic = opts.initial;
+    let mut sink = Samples {
+        first,
+        n,
+        count: 0,
+        data: Vec::with_capacity(n),
+    };
+    let stats = simulate(&model, &settings, &ic, &mut sink)?;
+    if sink.data.len() != n {
+        return Err(Error::Output {
+            reason: format!("expected {n} samples, got {}", sink.data.len()),
+        });
+    }
+    let mut spectra = Vec::new();
+    let mut peaks = [ChannelPeak {
+        amplitude: 0.0,
+        frequency: 0.0,
+        interpolated_frequency: 0.0,
+        paper_bin_amplitude: 0.0,
+        paper_bin_frequency: 0.0,
+    }; 4];
+    for (c, peak) in peaks.iter_mut().enumerate() {
+        let x: Vec<f64> = sink.data.iter().map(|s| s[c]).collect();
+        let spec = amplitude_spectrum(&x, opts.sample_interval, opts.window, true)?;
+        let p = spec.highest_peak(None).ok_or_else(|| Error::Output {
+            reason: "empty spectrum".into(),
+        })?;
+        let (bf, ba) = spec.amplitude_at(PAPER_TABLE_3[sim - 1][4 + c]);
+        *peak = ChannelPeak {
+            amplitude: p.amplitude,
+            frequency: p.frequency,
+            interpolated_frequency: p.interpolated_frequency,
+            paper_bin_amplitude: ba,
+            paper_bin_frequency: bf,
+        };
+        spectra.push(spec);
+    }
+    let u0 = crate::integrate::static_equilibrium(&model)?;
+    let (_, _, k_mean) = model
+        .params
+        .stiffness
+        .extremes(model.params.pair.centre_distance, 4096);
+    let natural_frequencies = model
+        .linearise_numeric(0.0, &u0, k_mean)
+        .modes()
+        .frequencies;
+    Ok(CaseResult {
+        sim,
+        peaks,
+        spectra: keep_spectra.then_some(spectra),
+        natural_frequencies,
+        rotation_frequencies: [model.params.speeds[0].abs(), model.params.speeds[1].abs()],
+        mesh_frequency: model.mesh_frequency(),
+        stats,
+    })
+}
+
+/// Runs all eight simulations on `threads` threads (0: all cores), keeping the
+/// spectra of the simulations in `keep`; `on_done` is called as each finishes.
+pub fn reproduce(
+    opts: &PaperOptions,
+    threads: usize,
+    keep: &[usize],
+    on_done: impl Fn(usize, &Result<CaseResult>) + Sync,
+) -> Vec<Result<CaseResult>> {
+    let (_, cases) = table_2_design();
+    run_parallel(
+        &cases,
+        threads,
+        |c| run_case(c.index + 1, opts, keep.contains(&(c.index + 1))),
+        |c, r| on_done(c.index + 1, r),
+    )
+}
