@@ -108,7 +108,7 @@ fn markdown(results: &[CaseResult], opts: &PaperOptions) -> String {
     let _ = writeln!(
         s,
         "| sim | {} |",
-        CHANNELS.map(|(n, _)| format!("{n}")).join(" | ")
+        CHANNELS.map(|(n, _)| n.to_string()).join(" | ")
     );
     let _ = writeln!(s, "|---|---|---|---|---|");
     for r in results {
