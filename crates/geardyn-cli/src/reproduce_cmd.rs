@@ -3,7 +3,10 @@
 use crate::plot;
 use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Result};
-use geardyn::analysis::paper::{reproduce, CaseResult, PaperOptions, CHANNELS, PAPER_TABLE_3};
+use geardyn::analysis::doe::two_level_effects;
+use geardyn::analysis::paper::{
+    reproduce, table_2_design, CaseResult, PaperOptions, CHANNELS, PAPER_TABLE_3,
+};
 use geardyn::analysis::spectrum::Window;
 use geardyn::model::MeshLaw;
 use serde_json::json;
@@ -129,6 +132,52 @@ fn markdown(results: &[CaseResult], opts: &PaperOptions) -> String {
     s
 }
 
+/// Main effects and two-factor interactions of Table 2's factors on every
+/// response (um), ours and the paper's, as CSV and Markdown.
+fn effects(results: &[CaseResult]) -> (String, String) {
+    let (factors, cases) = table_2_design();
+    let short = ["pinion unbalance", "gear unbalance", "support stiffness"];
+    let mut responses: Vec<(String, Vec<f64>)> = Vec::new();
+    for (c, (name, _)) in CHANNELS.iter().enumerate() {
+        responses.push((
+            format!("geardyn peak amp {name}"),
+            results.iter().map(|r| r.peaks[c].amplitude * 1e6).collect(),
+        ));
+        responses.push((
+            format!("geardyn amp {name} in the paper's bin"),
+            results
+                .iter()
+                .map(|r| r.peaks[c].paper_bin_amplitude * 1e6)
+                .collect(),
+        ));
+        responses.push((
+            format!("paper amp {name}"),
+            results
+                .iter()
+                .map(|r| PAPER_TABLE_3[r.sim - 1][c])
+                .collect(),
+        ));
+    }
+    let mut csv = String::from("response,effect,value_um\n");
+    let mut md = String::from("| response (um) | A: pinion unbalance | B: gear unbalance | C: support stiffness | AB | AC | BC |\n|---|---|---|---|---|---|---|\n");
+    for (name, y) in &responses {
+        let Some(e) = two_level_effects(&factors, &cases, y) else {
+            continue;
+        };
+        let _ = write!(md, "| {name} |");
+        for (i, v) in e.main.iter().enumerate() {
+            let _ = writeln!(csv, "{name},{},{v:.6}", short[i]);
+            let _ = write!(md, " {v:+.4} |");
+        }
+        for (i, j, v) in &e.interactions {
+            let _ = writeln!(csv, "{name},{} x {},{v:.6}", short[*i], short[*j]);
+            let _ = write!(md, " {v:+.4} |");
+        }
+        md.push('\n');
+    }
+    (csv, md)
+}
+
 /// Runs the command.
 pub fn run(a: &Args) -> Result<()> {
     let opts = PaperOptions {
@@ -180,7 +229,11 @@ pub fn run(a: &Args) -> Result<()> {
     for r in results {
         ok.push(r.map_err(|e| anyhow!("a simulation failed: {e}"))?);
     }
-    let md = markdown(&ok, &opts);
+    let (effects_csv, effects_md) = effects(&ok);
+    let md = format!(
+        "{}\nMain effects and interactions of Table 2's factors (high minus low level; interaction AB is half the change of A's effect between the levels of B):\n\n{effects_md}",
+        markdown(&ok, &opts)
+    );
     if a.json {
         println!(
             "{}",
@@ -197,6 +250,7 @@ pub fn run(a: &Args) -> Result<()> {
             table_csv(&ok, true).as_bytes(),
         )?;
         write_atomic(&dir.join("table3.md"), md.as_bytes())?;
+        write_atomic(&dir.join("effects.csv"), effects_csv.as_bytes())?;
         write_atomic(
             &dir.join("reproduce.json"),
             serde_json::to_string_pretty(&summary_json(&ok, &opts, wall))?.as_bytes(),
@@ -207,7 +261,7 @@ pub fn run(a: &Args) -> Result<()> {
             .ok_or_else(|| anyhow!("simulation 4 missing"))?;
         plot::figure2(dir, sim4)?;
         if !a.json {
-            println!("wrote {0}/table3.csv, table3_paper_bins.csv, table3.md, figure2.png, figure2.svg, reproduce.json, cases/", dir.display());
+            println!("wrote {0}/table3.csv, table3_paper_bins.csv, table3.md, effects.csv, figure2.png, figure2.svg, reproduce.json, cases/", dir.display());
         }
     }
     Ok(())

@@ -407,3 +407,43 @@ fn bad_dynamic_input_exits_2() {
         assert!(err.contains(field), "{name}: `{field}` not in {err}");
     }
 }
+
+#[test]
+fn reproduce_paper_fast_writes_the_tables_and_figure() {
+    let dir = tmp("reproduce");
+    let o = geardyn(&[
+        "reproduce",
+        "paper",
+        "--fast",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("| 8 |") && stdout.contains("(0.525)"),
+        "{stdout}"
+    );
+    let header = "sim,amp_yp_um,amp_xp_um,amp_yg_um,amp_xg_um,freq_yp_rad_s,freq_xp_rad_s,freq_yg_rad_s,freq_xg_rad_s";
+    for f in ["table3.csv", "table3_paper_bins.csv"] {
+        let t = std::fs::read_to_string(dir.join(f)).unwrap();
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines[0], header);
+        assert_eq!(lines.len(), 9);
+        for (i, l) in lines[1..].iter().enumerate() {
+            assert!(l.starts_with(&format!("{},", i + 1)));
+            assert_eq!(l.split(',').count(), 9);
+        }
+    }
+    for f in [
+        "table3.md",
+        "effects.csv",
+        "figure2.png",
+        "figure2.svg",
+        "reproduce.json",
+        "cases/sim4.json",
+    ] {
+        assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 100, "{f}");
+    }
+}
