@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
 mod config;
+mod doe_cmd;
 mod output;
 mod plot;
 mod reproduce_cmd;
@@ -49,6 +50,21 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run a factorial design of experiments (factors and levels over config keys) in parallel;
+    /// writes cases.csv, cases/case_NNNNN.json as each case ends, responses.csv and effects.md.
+    Doe {
+        /// The design's TOML file (e.g. examples/paper/doe.toml).
+        config: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Threads (0: all cores); results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -148,6 +164,12 @@ fn main() -> ExitCode {
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
         Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
+        Command::Doe {
+            config,
+            out,
+            threads,
+            quiet,
+        } => doe_cmd::run(&config, &out, threads, quiet),
         Command::Reproduce {
             target: Target::Paper,
             law,

@@ -5,7 +5,7 @@ use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Result};
 use geardyn::analysis::doe::two_level_effects;
 use geardyn::analysis::paper::{
-    reproduce, table_2_design, CaseResult, PaperOptions, CHANNELS, PAPER_TABLE_3,
+    reproduce, table_2_design, CaseResult, PaperOptions, SpectralRun, CHANNELS, PAPER_TABLE_3,
 };
 use geardyn::analysis::spectrum::Window;
 use geardyn::model::MeshLaw;
@@ -83,7 +83,7 @@ fn markdown(results: &[CaseResult], opts: &PaperOptions) -> String {
     let _ = writeln!(
         s,
         "Reproduced Table 3 ({:?} mesh law, dt = {:e} s, window {} s after {} s, {:?} window, initial condition {:?}). Each cell: geardyn's highest peak, then the paper's value.\n",
-        opts.mesh_law, opts.dt, opts.window_length, opts.skip, opts.window, opts.initial
+        opts.mesh_law, opts.run.dt, opts.run.window_length, opts.run.skip, opts.run.window, opts.run.initial
     );
     let _ = writeln!(
         s,
@@ -182,12 +182,14 @@ fn effects(results: &[CaseResult]) -> (String, String) {
 pub fn run(a: &Args) -> Result<()> {
     let opts = PaperOptions {
         mesh_law: a.law,
-        dt: a.dt,
-        window_length: a.window_length,
-        skip: a.skip,
-        window: a.window,
-        initial: a.initial,
-        ..PaperOptions::default()
+        run: SpectralRun {
+            dt: a.dt,
+            window_length: a.window_length,
+            skip: a.skip,
+            window: a.window,
+            initial: a.initial,
+            ..SpectralRun::default()
+        },
     };
     let bar = (!a.quiet).then(|| {
         let b = indicatif::ProgressBar::new(8);
@@ -289,12 +291,12 @@ fn case_json(r: &CaseResult) -> serde_json::Value {
 fn summary_json(results: &[CaseResult], opts: &PaperOptions, wall: f64) -> serde_json::Value {
     json!({
         "mesh_law": format!("{:?}", opts.mesh_law),
-        "dt_s": opts.dt,
-        "window_s": opts.window_length,
-        "skip_s": opts.skip,
-        "window": format!("{:?}", opts.window),
-        "sample_interval_s": opts.sample_interval,
-        "initial": format!("{:?}", opts.initial),
+        "dt_s": opts.run.dt,
+        "window_s": opts.run.window_length,
+        "skip_s": opts.run.skip,
+        "window": format!("{:?}", opts.run.window),
+        "sample_interval_s": opts.run.sample_interval,
+        "initial": format!("{:?}", opts.run.initial),
         "wall_time_s": wall,
         "paper_table_3": PAPER_TABLE_3,
         "cases": results.iter().map(case_json).collect::<Vec<_>>(),

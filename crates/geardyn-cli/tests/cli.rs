@@ -447,3 +447,81 @@ fn reproduce_paper_fast_writes_the_tables_and_figure() {
         assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 100, "{f}");
     }
 }
+
+#[test]
+fn doe_runs_a_factorial_design() {
+    let dir = tmp("doe");
+    std::fs::copy(
+        repo_root().join("examples/paper/sim1.toml"),
+        dir.join("sim1.toml"),
+    )
+    .unwrap();
+    let design = r#"
+base = "sim1.toml"
+[overrides]
+"integrator.dt_s" = 1.0e-7
+[[factors]]
+name = "me_p"
+keys = ["unbalance.pinion.moment_kg_m"]
+levels = [0.0, 1.0e-4]
+[[factors]]
+name = "k"
+keys = ["supports.pinion.kx_n_per_m", "supports.pinion.ky_n_per_m"]
+levels = [1.0e8, 5.0e7, 2.5e7]
+[analysis]
+window_s = 0.02
+"#;
+    std::fs::write(dir.join("doe.toml"), design).unwrap();
+    let out = dir.join("out");
+    let o = geardyn(&[
+        "doe",
+        dir.join("doe.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cases = std::fs::read_to_string(out.join("cases.csv")).unwrap();
+    assert_eq!(cases.lines().count(), 7);
+    assert_eq!(cases.lines().nth(2).unwrap(), "1,0.0001,100000000");
+    let resp = std::fs::read_to_string(out.join("responses.csv")).unwrap();
+    assert_eq!(resp.lines().count(), 7);
+    assert!(resp.starts_with("case,me_p,k,amp_y_p_um"));
+    assert_eq!(std::fs::read_dir(out.join("cases")).unwrap().count(), 6);
+    // Same results on one thread.
+    let out1 = dir.join("out1");
+    let o = geardyn(&[
+        "doe",
+        dir.join("doe.toml").to_str().unwrap(),
+        "--out",
+        out1.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success());
+    assert_eq!(
+        resp,
+        std::fs::read_to_string(out1.join("responses.csv")).unwrap()
+    );
+    // A key that the base config does not have is bad input.
+    std::fs::write(
+        dir.join("bad.toml"),
+        design.replace(
+            "unbalance.pinion.moment_kg_m",
+            "unbalance.pinion.momnt_kg_m",
+        ),
+    )
+    .unwrap();
+    let o = geardyn(&[
+        "doe",
+        dir.join("bad.toml").to_str().unwrap(),
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("momnt_kg_m"));
+}

@@ -16,8 +16,11 @@ fn main() {
         p.gravity = [0.0, 0.0];
         let u = static_equilibrium(&GearPairModel::new(p).unwrap()).unwrap();
         let opts = PaperOptions {
-            dt,
-            initial: InitialCondition::Given { u, v: [0.0; 6] },
+            run: SpectralRun {
+                dt,
+                initial: InitialCondition::Given { u, v: [0.0; 6] },
+                ..Default::default()
+            },
             ..Default::default()
         };
         let r = run_case(sim, &opts, false).unwrap();

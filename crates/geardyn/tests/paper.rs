@@ -2,11 +2,14 @@
 //! (source: the founding paper's Table 3; tolerance 5 % as the issue sets) and
 //! a golden-data check of the whole table (`tests/golden/README.md`).
 
-use geardyn::analysis::paper::{reproduce, CaseResult, PaperOptions, PAPER_TABLE_3};
+use geardyn::analysis::paper::{reproduce, CaseResult, PaperOptions, SpectralRun, PAPER_TABLE_3};
 
 fn fast() -> Vec<CaseResult> {
     let opts = PaperOptions {
-        dt: 1e-7,
+        run: SpectralRun {
+            dt: 1e-7,
+            ..Default::default()
+        },
         ..Default::default()
     };
     reproduce(&opts, 0, &[], |_, _| {})

@@ -24,11 +24,9 @@ pub const PAPER_TABLE_3: [[f64; 8]; 8] = [
 /// Table 3's channels in its column order, with their DOF index.
 pub const CHANNELS: [(&str, usize); 4] = [("y_p", 1), ("x_p", 0), ("y_g", 4), ("x_g", 3)];
 
-/// How to run and analyse the paper's cases.
+/// How to run a case and take its spectra.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperOptions {
-    /// Mesh-law form (the paper's by default).
-    pub mesh_law: MeshLaw,
+pub struct SpectralRun {
     /// Integration step (s); the paper used 1e-9.
     pub dt: f64,
     /// DFT window length (s); 0.125 s gives the paper's 8 Hz bins.
@@ -43,16 +41,33 @@ pub struct PaperOptions {
     pub initial: InitialCondition,
 }
 
-impl Default for PaperOptions {
+impl Default for SpectralRun {
     fn default() -> Self {
-        PaperOptions {
-            mesh_law: MeshLaw::Paper,
+        SpectralRun {
             dt: 1e-9,
             window_length: 0.125,
             skip: 0.0,
             sample_interval: 1e-5,
             window: Window::Rectangular,
             initial: InitialCondition::StaticEquilibrium,
+        }
+    }
+}
+
+/// How to run and analyse the paper's cases.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperOptions {
+    /// Mesh-law form (the paper's by default).
+    pub mesh_law: MeshLaw,
+    /// Integration and spectrum settings.
+    pub run: SpectralRun,
+}
+
+impl Default for PaperOptions {
+    fn default() -> Self {
+        PaperOptions {
+            mesh_law: MeshLaw::Paper,
+            run: SpectralRun::default(),
         }
     }
 }
@@ -130,7 +145,7 @@ impl RecordSink for Samples {
     }
 }
 
-impl PaperOptions {
+impl SpectralRun {
     fn validate(&self) -> Result<(u64, u64, usize)> {
         let every = self.sample_interval / self.dt;
         if !(every.is_finite()
@@ -166,34 +181,40 @@ impl PaperOptions {
     }
 }
 
-/// Runs simulation `sim` (1 to 8) and analyses it.
-pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<CaseResult> {
-    if !(1..=8).contains(&sim) {
-        return Err(Error::invalid(
-            "sim",
-            sim,
-            "the paper has simulations 1 to 8",
-            "1 to 8",
-        ));
-    }
-    let (every, first, n) = opts.validate()?;
-    let model = GearPairModel::new(paper_system(sim, opts.mesh_law))?;
-    let duration = (first as f64 + n as f64 - 1.0) * opts.sample_interval;
+/// The peaks, spectra and statistics of one analysed run.
+#[derive(Debug, Clone)]
+pub struct Analysed {
+    /// Peaks of y_p, x_p, y_g, x_g.
+    pub peaks: [ChannelPeak; 4],
+    /// Their spectra (same order).
+    pub spectra: Vec<Spectrum>,
+    /// Integration statistics.
+    pub stats: Stats,
+}
+
+/// Runs `model` as `run` says and takes the spectra of the four translations;
+/// `reference` gives, per channel, the frequency whose bin is also reported.
+pub fn run_and_analyse(
+    model: &GearPairModel,
+    run: &SpectralRun,
+    reference: [f64; 4],
+) -> Result<Analysed> {
+    let (every, first, n) = run.validate()?;
+    let duration = (first as f64 + n as f64 - 1.0) * run.sample_interval;
     let settings = Settings {
-        dt: opts.dt,
-        duration: duration.max(opts.dt),
+        dt: run.dt,
+        duration: duration.max(run.dt),
         record_every: every,
         progress_every: 0,
         ..Settings::default()
     };
-    let ic = opts.initial;
     let mut sink = Samples {
         first,
         n,
         count: 0,
         data: Vec::with_capacity(n),
     };
-    let stats = simulate(&model, &settings, &ic, &mut sink)?;
+    let stats = simulate(model, &settings, &run.initial, &mut sink)?;
     if sink.data.len() != n {
         return Err(Error::Output {
             reason: format!("expected {n} samples, got {}", sink.data.len()),
@@ -209,11 +230,11 @@ pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<C
     }; 4];
     for (c, peak) in peaks.iter_mut().enumerate() {
         let x: Vec<f64> = sink.data.iter().map(|s| s[c]).collect();
-        let spec = amplitude_spectrum(&x, opts.sample_interval, opts.window, true)?;
+        let spec = amplitude_spectrum(&x, run.sample_interval, run.window, true)?;
         let p = spec.highest_peak(None).ok_or_else(|| Error::Output {
             reason: "empty spectrum".into(),
         })?;
-        let (bf, ba) = spec.amplitude_at(PAPER_TABLE_3[sim - 1][4 + c]);
+        let (bf, ba) = spec.amplitude_at(reference[c]);
         *peak = ChannelPeak {
             amplitude: p.amplitude,
             frequency: p.frequency,
@@ -223,23 +244,47 @@ pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<C
         };
         spectra.push(spec);
     }
-    let u0 = crate::integrate::static_equilibrium(&model)?;
+    Ok(Analysed {
+        peaks,
+        spectra,
+        stats,
+    })
+}
+
+/// Linear natural frequencies about the static state with the mean mesh stiffness (rad/s).
+pub fn natural_frequencies(model: &GearPairModel) -> Result<Vec6> {
+    let u0 = crate::integrate::static_equilibrium(model)?;
     let (_, _, k_mean) = model
         .params
         .stiffness
         .extremes(model.params.pair.centre_distance, 4096);
-    let natural_frequencies = model
+    Ok(model
         .linearise_numeric(0.0, &u0, k_mean)
         .modes()
-        .frequencies;
+        .frequencies)
+}
+
+/// Runs simulation `sim` (1 to 8) and analyses it.
+pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<CaseResult> {
+    if !(1..=8).contains(&sim) {
+        return Err(Error::invalid(
+            "sim",
+            sim,
+            "the paper has simulations 1 to 8",
+            "1 to 8",
+        ));
+    }
+    let model = GearPairModel::new(paper_system(sim, opts.mesh_law))?;
+    let t = PAPER_TABLE_3[sim - 1];
+    let a = run_and_analyse(&model, &opts.run, [t[4], t[5], t[6], t[7]])?;
     Ok(CaseResult {
         sim,
-        peaks,
-        spectra: keep_spectra.then_some(spectra),
-        natural_frequencies,
+        peaks: a.peaks,
+        spectra: keep_spectra.then_some(a.spectra),
+        natural_frequencies: natural_frequencies(&model)?,
         rotation_frequencies: [model.params.speeds[0].abs(), model.params.speeds[1].abs()],
         mesh_frequency: model.mesh_frequency(),
-        stats,
+        stats: a.stats,
     })
 }
 
