@@ -432,7 +432,8 @@ pub fn load(path: &Path) -> Result<Loaded> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the configuration file {}", path.display()))
         .map_err(|e| anyhow::Error::new(InputError(format!("{e:#}"))))?;
-    let config: Config = toml::from_str(&text).map_err(|e| input_error(path, e))?;
+    let config: Config =
+        toml::from_str(&text).map_err(|e| input_error(path, explain_toml_error(&text, &e)))?;
     Ok(Loaded {
         config,
         path: path.to_path_buf(),
@@ -840,5 +841,129 @@ impl Loaded {
             settings,
             initial,
         })
+    }
+}
+
+/// Edit distance between two keys (Levenshtein).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The allowed key closest to `key`, if it is close enough to be a typo.
+pub fn closest<'a>(key: &str, allowed: &[&'a str]) -> Option<&'a str> {
+    allowed
+        .iter()
+        .map(|a| (edit_distance(key, a), *a))
+        .min()
+        .filter(|(d, a)| *d <= (a.len() / 3).max(2))
+        .map(|(_, a)| a)
+}
+
+/// A TOML error with the dotted path of the field, its line, and for an unknown
+/// key the closest allowed one.
+pub fn explain_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().to_string();
+    let mut key_on_line = None;
+    let (line_no, table) = match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line_no = before.matches('\n').count() + 1;
+            key_on_line = text
+                .lines()
+                .nth(line_no - 1)
+                .and_then(|l| l.split_once('='))
+                .map(|(k, _)| k.trim().trim_matches('"').to_string())
+                .filter(|k| !k.is_empty() && !k.starts_with('['));
+            let table = before
+                .lines()
+                .rev()
+                .map(str::trim)
+                .find(|l| l.starts_with('['))
+                .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+            (Some(line_no), table)
+        }
+        None => (None, None),
+    };
+    let prefix = table.map(|t| format!("{t}.")).unwrap_or_default();
+    let at = line_no.map(|l| format!("line {l}: ")).unwrap_or_default();
+    if let Some(rest) = msg.strip_prefix("unknown field `") {
+        if let Some((key, tail)) = rest.split_once('`') {
+            let allowed: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+            let hint = closest(key, &allowed)
+                .map(|c| format!("; did you mean `{prefix}{c}`?"))
+                .unwrap_or_default();
+            return format!(
+                "{at}unknown key `{prefix}{key}`{hint} (allowed in this table: {})",
+                allowed
+                    .iter()
+                    .map(|a| format!("`{a}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    if let Some(rest) = msg.strip_prefix("unknown variant `") {
+        if let Some((v, tail)) = rest.split_once('`') {
+            let allowed: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+            let hint = closest(v, &allowed)
+                .map(|c| format!("; did you mean `{c}`?"))
+                .unwrap_or_default();
+            return format!(
+                "{at}unknown value `{v}` for a key of `[{}]`{hint} ({})",
+                prefix.trim_end_matches('.'),
+                tail.trim_start_matches(", ")
+            );
+        }
+    }
+    match key_on_line {
+        Some(k) => format!("{at}`{prefix}{k}`: {msg}\n{e}"),
+        None => format!("{at}{} (in `[{}]`)\n{e}", msg, prefix.trim_end_matches('.')),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suggests_the_closest_key() {
+        assert_eq!(edit_distance("modxe_mm", "module_mm"), 2);
+        assert_eq!(
+            closest("modxe_mm", &["module_mm", "face_width_mm"]),
+            Some("module_mm")
+        );
+        assert_eq!(closest("zzz", &["module_mm", "face_width_mm"]), None);
+        let text = "[pair]\nmodxe_mm = 5.0\n";
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct P {
+            module_mm: f64,
+        }
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct C {
+            pair: P,
+        }
+        let e = toml::from_str::<C>(text).unwrap_err();
+        let m = explain_toml_error(text, &e);
+        assert!(
+            m.contains("line 2")
+                && m.contains("`pair.modxe_mm`")
+                && m.contains("did you mean `pair.module_mm`"),
+            "{m}"
+        );
     }
 }

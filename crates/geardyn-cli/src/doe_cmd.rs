@@ -136,8 +136,32 @@ fn peaks_json(a: &geardyn::analysis::paper::Analysed) -> serde_json::Value {
     })
 }
 
+/// FNV-1a, a fixed 64-bit hash: identifies a design across runs and builds.
+fn fnv1a(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain(std::iter::once(0)) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+/// A finished case read back for `--resume`: its result if the file belongs to this design.
+fn finished(path: &Path, fingerprint: &str, levels: &[f64]) -> Option<serde_json::Value> {
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    let stored = v["levels"]
+        .as_array()?
+        .iter()
+        .map(|x| x.as_f64())
+        .collect::<Option<Vec<f64>>>()?;
+    (v["status"] == "ok" && v["design"] == fingerprint && stored == levels)
+        .then(|| v["result"].clone())
+}
+
 /// Runs `geardyn doe`.
-pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -> Result<()> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         anyhow::Error::new(config::InputError(format!(
             "cannot read {}: {e}",
@@ -210,6 +234,26 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     }
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
+    let fingerprint = fnv1a(&[&text, &base_text]);
+    let case_file = |c: &Case| out.join("cases").join(format!("case_{:05}.json", c.index));
+    let level_values = |c: &Case| -> Vec<f64> {
+        factors
+            .iter()
+            .zip(&c.levels)
+            .map(|(f, &l)| f.levels[l])
+            .collect()
+    };
+    let reused: Vec<Option<serde_json::Value>> = cases
+        .iter()
+        .map(|c| {
+            if resume {
+                finished(&case_file(c), &fingerprint, &level_values(c))
+            } else {
+                None
+            }
+        })
+        .collect();
+    let n_reused = reused.iter().filter(|r| r.is_some()).count();
     let mut list = String::from("case");
     for f in &factors {
         let _ = write!(list, ",{}", f.name);
@@ -224,10 +268,16 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     }
     write_atomic(&out.join("cases.csv"), list.as_bytes())?;
     let bar = (!quiet).then(|| indicatif::ProgressBar::new(cases.len() as u64));
+    if let Some(b) = &bar {
+        b.set_position(n_reused as u64);
+    }
     let results = run_parallel(
         &cases,
         threads,
-        |c| {
+        |c| -> std::result::Result<serde_json::Value, geardyn::Error> {
+            if let Some(v) = &reused[c.index] {
+                return Ok(v.clone());
+            }
             let sim = &sims[c.index];
             let run = SpectralRun {
                 dt: sim.settings.dt,
@@ -237,24 +287,28 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 window,
                 initial: sim.initial,
             };
-            run_and_analyse(&sim.model, &run, [0.0; 4])
+            run_and_analyse(&sim.model, &run, [0.0; 4]).map(|a| peaks_json(&a))
         },
         |c, r| {
+            if reused[c.index].is_some() {
+                return;
+            }
             if let Some(b) = &bar {
                 b.inc(1);
             }
-            let v = match r {
-                Ok(a) => {
-                    serde_json::json!({ "case": c.index, "status": "ok", "result": peaks_json(a) })
+            let mut v = serde_json::json!({ "case": c.index, "design": fingerprint, "levels": level_values(c) });
+            match r {
+                Ok(res) => {
+                    v["status"] = "ok".into();
+                    v["result"] = res.clone();
                 }
                 Err(e) => {
-                    serde_json::json!({ "case": c.index, "status": "failed", "error": e.to_string() })
+                    v["status"] = "failed".into();
+                    v["error"] = e.to_string().into();
                 }
-            };
-            let _ = write_atomic(
-                &out.join("cases").join(format!("case_{:05}.json", c.index)),
-                v.to_string().as_bytes(),
-            );
+            }
+            // Atomic: a killed run leaves either the whole file or none.
+            let _ = write_atomic(&case_file(c), v.to_string().as_bytes());
         },
     );
     if let Some(b) = &bar {
@@ -272,14 +326,16 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     let mut failed = Vec::new();
     for (c, (r, row)) in cases.iter().zip(results.iter().zip(list.lines().skip(1))) {
         match r {
-            Ok(a) => {
+            Ok(v) => {
+                let amp = |k: usize| v["amplitude_m"][k].as_f64().unwrap_or(f64::NAN);
+                let freq = |k: usize| v["frequency_rad_s"][k].as_f64().unwrap_or(f64::NAN);
                 let _ = write!(table, "{row}");
-                for (k, p) in a.peaks.iter().enumerate() {
-                    let _ = write!(table, ",{:.6}", p.amplitude * 1e6);
-                    responses[k].push(p.amplitude * 1e6);
+                for k in 0..4 {
+                    let _ = write!(table, ",{:.6}", amp(k) * 1e6);
+                    responses[k].push(amp(k) * 1e6);
                 }
-                for p in &a.peaks {
-                    let _ = write!(table, ",{:.2}", p.frequency);
+                for k in 0..4 {
+                    let _ = write!(table, ",{:.2}", freq(k));
                 }
                 table.push('\n');
             }
@@ -337,8 +393,9 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         write_atomic(&out.join("effects.md"), md.as_bytes())?;
     }
     println!(
-        "{} cases, {} failed; wrote {2}/cases.csv, responses.csv, effects.md, cases/",
+        "{} cases ({n_reused} reused from an earlier run, {} computed), {} failed; wrote {}/cases.csv, responses.csv, effects.md, cases/",
         cases.len(),
+        cases.len() - n_reused,
         failed.len(),
         out.display()
     );

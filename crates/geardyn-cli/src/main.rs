@@ -68,6 +68,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Reuse the cases an earlier, interrupted run of the same design finished in --out.
+        #[arg(long)]
+        resume: bool,
     },
     /// Reproduce a published result: `geardyn reproduce paper` runs the founding
     /// paper's Table 2 and prints its Table 3 beside the paper's values.
@@ -156,7 +159,30 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    let result = match cli.command {
+    // No panic reaches a user: a bug shows as an internal error with exit code 1.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("error: internal error in geardyn (please report it with the input that caused it): {info}");
+    }));
+    let outcome = std::panic::catch_unwind(move || dispatch(cli.command));
+    let result = match outcome {
+        Ok(r) => r,
+        Err(_) => return ExitCode::from(1),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<config::InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Stiffness {
             config,
             json,
@@ -169,7 +195,8 @@ fn main() -> ExitCode {
             out,
             threads,
             quiet,
-        } => doe_cmd::run(&config, &out, threads, quiet),
+            resume,
+        } => doe_cmd::run(&config, &out, threads, quiet, resume),
         Command::Reproduce {
             target: Target::Paper,
             law,
@@ -205,16 +232,5 @@ fn main() -> ExitCode {
             json,
             quiet,
         }),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            if e.downcast_ref::<config::InputError>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
-        }
     }
 }

@@ -578,3 +578,18 @@ fn exact_gradient_matches_finite_differences() {
         }
     }
 }
+
+#[test]
+fn static_equilibrium_ignores_unbalance_and_ste() {
+    // Regression: the unbalance's centrifugal force once entered the "static" state.
+    let base = static_equilibrium(&model(paper_system(1, MeshLaw::Exact))).unwrap();
+    let mut p = paper_system(4, MeshLaw::Exact);
+    p.unbalance[0].moment = 10.0;
+    p.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: 13194.7,
+        amplitudes: vec![1e-5],
+        phases: vec![1.0],
+    };
+    let u = static_equilibrium(&model(p)).unwrap();
+    assert_eq!(u, base);
+}

@@ -5,8 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::linalg::solve_in_place;
-use crate::model::StaticTransmissionError;
-use crate::model::{Contact, GearPairModel, Mat6, MeshState, Unbalance, Vec6, NDOF};
+use crate::model::{Contact, GearPairModel, Mat6, MeshState, Vec6, NDOF};
 use std::time::Instant;
 
 /// The time-stepping scheme.
@@ -254,9 +253,7 @@ fn rotation_weights(model: &GearPairModel) -> Vec6 {
 pub fn static_equilibrium(model: &GearPairModel) -> Result<Vec6> {
     let p = &model.params;
     let rb = model.base_radii();
-    let mut quiet = model.clone();
-    quiet.params.unbalance = [Unbalance::default(); 2];
-    quiet.params.ste = StaticTransmissionError::None;
+    let quiet = model.without_excitation();
     let zero = [0.0; NDOF];
     let (ks, _) = model.support_matrices();
     let (k_mean, balance_torque) = if p.mesh_enabled {

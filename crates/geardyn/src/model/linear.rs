@@ -77,9 +77,7 @@ impl GearPairModel {
     /// about 1e-9 relative). Unbalance and transmission error are left out.
     /// `u0` must be away from a contact switch.
     pub fn linearise_numeric(&self, t: f64, u0: &Vec6, k: f64) -> LinearSystem {
-        let mut quiet = self.clone();
-        quiet.params.unbalance = [Default::default(); 2];
-        quiet.params.ste = super::StaticTransmissionError::None;
+        let quiet = self.without_excitation();
         let rb = self.base_radii();
         let steps = [1e-9, 1e-9, 1e-9 / rb[0], 1e-9, 1e-9, 1e-9 / rb[1]];
         let zero = [0.0; NDOF];

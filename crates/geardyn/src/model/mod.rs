@@ -265,6 +265,17 @@ impl GearPairModel {
         })
     }
 
+    /// The same model without unbalance and static transmission error (for the
+    /// static equilibrium under the mean load and the linearisation).
+    pub fn without_excitation(&self) -> GearPairModel {
+        let mut m = self.clone();
+        m.params.unbalance = [Unbalance::default(); 2];
+        m.params.ste = StaticTransmissionError::None;
+        m.me = [0.0; 2];
+        m.me2 = [0.0; 2];
+        m
+    }
+
     /// Masses (kg) of pinion and gear.
     pub fn masses(&self) -> [f64; 2] {
         self.mass
