@@ -836,6 +836,9 @@ impl Loaded {
                 v: int.initial_v.unwrap_or([0.0; 6]),
             },
         };
+        settings
+            .validate()
+            .map_err(|e| input_error(&self.path, map_field(e)))?;
         Ok(Simulation {
             model,
             settings,

@@ -2,13 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
-mod config;
-mod doe_cmd;
-mod output;
-mod plot;
-mod reproduce_cmd;
-mod simulate_cmd;
-mod stiffness_cmd;
+use geardyn_cli::{config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd};
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

@@ -525,3 +525,122 @@ window_s = 0.02
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("momnt_kg_m"));
 }
+
+#[test]
+fn more_bad_dynamic_inputs_name_their_field() {
+    let dir = tmp("simulate_bad_more");
+    type Edit = Box<dyn Fn(String) -> String>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        (
+            "nan_module",
+            Box::new(|s| s.replace("module_mm = 5.0", "module_mm = nan")),
+            "pair.module_mm",
+        ),
+        (
+            "inf_width",
+            Box::new(|s| s.replace("face_width_mm = 40.0", "face_width_mm = inf")),
+            "pair.face_width_mm",
+        ),
+        (
+            "neg_support",
+            Box::new(|s| s.replacen("kx_n_per_m = 1.0e8", "kx_n_per_m = -1.0e8", 1)),
+            "supports.pinion.kx_n_per_m",
+        ),
+        (
+            "neg_unbalance",
+            Box::new(|s| s.replacen("moment_kg_m = 0.0", "moment_kg_m = -1e-4", 1)),
+            "unbalance.pinion.moment_kg_m",
+        ),
+        (
+            "random_ste",
+            Box::new(|s| {
+                s.replace(
+                    "model = \"none\"                    #",
+                    "model = \"random\"\nrms_um = 1.0\n#",
+                )
+            }),
+            "ste",
+        ),
+        (
+            "short_run",
+            Box::new(|s| s.replace("duration_s = 0.002", "duration_s = 1.0e-8")),
+            "integrator.duration_s",
+        ),
+        (
+            "rho_range",
+            Box::new(|s| {
+                s.replace(
+                    "method = \"newmark\"",
+                    "method = \"generalized_alpha\"\nrho_inf = 1.5",
+                )
+            }),
+            "integrator.rho_inf",
+        ),
+        (
+            "typo_suggestion",
+            Box::new(|s| s.replace("drive_torque_n_m", "drive_torqe_n_m")),
+            "did you mean `operating.drive_torque_n_m`",
+        ),
+        (
+            "given_without_u",
+            Box::new(|s| s.replace("initial = \"static\"", "initial = \"given\"")),
+            "integrator.initial_u",
+        ),
+        (
+            "gravity_nan",
+            Box::new(|s| s.replace("gravity_m_s2 = [0.0, -9.81]", "gravity_m_s2 = [0.0, nan]")),
+            "operating.gravity_m_s2",
+        ),
+        (
+            "newton_tol",
+            Box::new(|s| {
+                s.replace(
+                    "initial = \"static\"",
+                    "initial = \"static\"\nnewton_tolerance_m = -1.0",
+                )
+            }),
+            "integrator.newton_tolerance_m",
+        ),
+        (
+            "scale_order",
+            Box::new(|s| s.replace("k_min_n_per_m = 3.024e8", "k_min_n_per_m = 6.0e8")),
+            "stiffness.scale.k_max_n_per_m",
+        ),
+        (
+            "ste_table_missing",
+            Box::new(|s| {
+                s.replace(
+                    "model = \"none\"                    #",
+                    "model = \"table\"\nfile = \"nothere.csv\"\n#",
+                )
+            }),
+            "nothere.csv",
+        ),
+        (
+            "bad_law",
+            Box::new(|s| s.replace("law = \"paper\"", "law = \"papr\"")),
+            "did you mean `paper`",
+        ),
+    ];
+    for (name, edit, field) in cases {
+        let cfg = fast_sim1(&dir, edit);
+        let o = geardyn(&[
+            "simulate",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join(name).to_str().unwrap(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(field), "{name}: `{field}` not in {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("internal error"),
+            "{name}: {err}"
+        );
+        assert!(
+            !dir.join(name).join("response.csv").exists(),
+            "{name}: a run started on bad input"
+        );
+    }
+}

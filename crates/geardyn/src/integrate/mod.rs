@@ -142,7 +142,8 @@ impl Settings {
         (self.duration / self.dt).round() as u64
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks every setting (also done by [`simulate`]).
+    pub fn validate(&self) -> Result<()> {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(Error::invalid(
                 "integrator.dt_s",

@@ -1,0 +1,11 @@
+//! The `geardyn` command's building blocks: TOML configuration, subcommands,
+//! result files and plots. The binary (`src/main.rs`) only parses the command
+//! line and maps errors to exit codes; everything here can be tested directly.
+
+pub mod config;
+pub mod doe_cmd;
+pub mod output;
+pub mod plot;
+pub mod reproduce_cmd;
+pub mod simulate_cmd;
+pub mod stiffness_cmd;
