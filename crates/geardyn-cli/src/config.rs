@@ -217,6 +217,11 @@ pub struct IntegratorConfig {
     pub output_interval_s: f64,
     /// Newton tolerance on the displacement correction (m).
     pub newton_tolerance_m: Option<f64>,
+    /// Adaptive steps with event location: local error tolerance (m). Then
+    /// `dt_s` is only the largest step and the output interval stays as given.
+    pub adaptive_tolerance_m: Option<f64>,
+    /// Adaptive: smallest step, used across mesh-stiffness jumps and contact changes (s).
+    pub dt_min_s: Option<f64>,
     /// Initial condition.
     #[serde(default)]
     pub initial: InitialConfig,
@@ -813,14 +818,52 @@ impl Loaded {
             ));
         }
         let steps = (int.duration_s / dt).round();
-        let settings = Settings {
-            dt,
-            duration: int.duration_s,
-            method,
-            record_every: k.round() as u64,
-            newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
-            progress_every: ((steps / 1000.0) as u64).max(1000),
-            ..Settings::default()
+        let adaptive = match int.adaptive_tolerance_m {
+            None => None,
+            Some(tol) => {
+                let dt_min = int.dt_min_s.unwrap_or(1e-9);
+                if !(tol.is_finite() && tol > 0.0) {
+                    return Err(bad(
+                        "integrator.adaptive_tolerance_m",
+                        tol.to_string(),
+                        "must be finite and > 0",
+                    ));
+                }
+                if !(dt_min.is_finite() && dt_min > 0.0 && dt_min <= dt) {
+                    return Err(bad(
+                        "integrator.dt_min_s",
+                        dt_min.to_string(),
+                        &format!("must be > 0 and at most dt_s = {dt:e}"),
+                    ));
+                }
+                Some(geardyn::integrate::Adaptive {
+                    tolerance: tol,
+                    dt_min,
+                    dt_max: dt,
+                })
+            }
+        };
+        let settings = match adaptive {
+            None => Settings {
+                dt,
+                duration: int.duration_s,
+                method,
+                record_every: k.round() as u64,
+                newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
+                progress_every: ((steps / 1000.0) as u64).max(1000),
+                ..Settings::default()
+            },
+            // Adaptive: dt becomes the output interval, records every step of it.
+            Some(ad) => Settings {
+                dt: int.output_interval_s,
+                duration: int.duration_s,
+                method,
+                record_every: 1,
+                newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
+                progress_every: 1000,
+                adaptive: Some(ad),
+                ..Settings::default()
+            },
         };
         let initial = match int.initial {
             InitialConfig::Static => InitialCondition::StaticEquilibrium,

@@ -286,6 +286,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
                 sample_interval: doe.analysis.sample_interval_s,
                 window,
                 initial: sim.initial,
+                adaptive: sim.settings.adaptive,
             };
             run_and_analyse(&sim.model, &run, [0.0; 4]).map(|a| peaks_json(&a))
         },

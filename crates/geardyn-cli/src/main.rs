@@ -75,12 +75,16 @@ enum Command {
         /// Mesh-law form: paper (as the paper) or exact.
         #[arg(long, value_enum, default_value_t = Law::Paper)]
         law: Law,
-        /// Integration step (s); default the paper's 1e-9 (1e-7 with --fast).
+        /// Fixed integration step (s), e.g. the paper's 1e-9; default: adaptive steps
+        /// with event location (docs/validation/paper.md: the same table as dt = 1e-9).
         #[arg(long)]
         dt: Option<f64>,
-        /// Coarse step 1e-7 s (docs/validation/paper.md shows it gives the same table).
+        /// Fixed step 1e-7 s.
         #[arg(long)]
         fast: bool,
+        /// Local error tolerance of the adaptive steps (m).
+        #[arg(long, default_value_t = reproduce_cmd::DEFAULT_TOLERANCE)]
+        tolerance_m: f64,
         /// DFT window length (s): 0.125 gives the paper's 8 Hz bins.
         #[arg(long, default_value_t = 0.125)]
         window_s: f64,
@@ -196,6 +200,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             law,
             dt,
             fast,
+            tolerance_m,
             window_s,
             skip_s,
             window,
@@ -210,6 +215,10 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 Law::Exact => geardyn::model::MeshLaw::Exact,
             },
             dt: dt.unwrap_or(if fast { reproduce_cmd::FAST_DT } else { 1e-9 }),
+            adaptive: (dt.is_none() && !fast).then_some(geardyn::integrate::Adaptive {
+                tolerance: tolerance_m,
+                ..Default::default()
+            }),
             window_length: window_s,
             skip: skip_s,
             window: match window {

@@ -15,13 +15,17 @@ use std::sync::Mutex;
 
 /// The step of the fast mode (s).
 pub const FAST_DT: f64 = 1e-7;
+/// Default local error tolerance of the adaptive mode (m): docs/validation/paper.md.
+pub const DEFAULT_TOLERANCE: f64 = 6e-12;
 
 /// Options of the command.
 pub struct Args {
     /// Mesh-law form.
     pub law: MeshLaw,
-    /// Step (s).
+    /// Step (s) of the fixed-step mode.
     pub dt: f64,
+    /// Adaptive stepping (the default), or fixed steps of `dt` when `None`.
+    pub adaptive: Option<geardyn::integrate::Adaptive>,
     /// Window (s).
     pub window_length: f64,
     /// Skipped start-up (s).
@@ -82,8 +86,13 @@ fn markdown(results: &[CaseResult], opts: &PaperOptions) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "Reproduced Table 3 ({:?} mesh law, dt = {:e} s, window {} s after {} s, {:?} window, initial condition {:?}). Each cell: geardyn's highest peak, then the paper's value.\n",
-        opts.mesh_law, opts.run.dt, opts.run.window_length, opts.run.skip, opts.run.window, opts.run.initial
+        "Reproduced Table 3 ({:?} mesh law, {}, window {} s after {} s, {:?} window, initial condition {:?}). Each cell: geardyn's highest peak, then the paper's value.\n",
+        opts.mesh_law,
+        match opts.run.adaptive {
+            Some(ad) => format!("adaptive steps with event location, tolerance {:e} m", ad.tolerance),
+            None => format!("fixed dt = {:e} s", opts.run.dt),
+        },
+        opts.run.window_length, opts.run.skip, opts.run.window, opts.run.initial
     );
     let _ = writeln!(
         s,
@@ -188,6 +197,7 @@ pub fn run(a: &Args) -> Result<()> {
             skip: a.skip,
             window: a.window,
             initial: a.initial,
+            adaptive: a.adaptive,
             ..SpectralRun::default()
         },
     };
@@ -200,7 +210,10 @@ pub fn run(a: &Args) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
             .progress_chars("=> "),
         );
-        b.set_message(format!("(dt = {:e} s)", a.dt));
+        b.set_message(match a.adaptive {
+            Some(ad) => format!("(adaptive, tolerance {:e} m)", ad.tolerance),
+            None => format!("(dt = {:e} s)", a.dt),
+        });
         b.tick();
         b
     });
@@ -243,7 +256,11 @@ pub fn run(a: &Args) -> Result<()> {
         );
     } else {
         println!("{md}");
-        println!("{} simulations in {wall:.1} s", ok.len());
+        let steps: u64 = ok.iter().map(|r| r.stats.steps).sum();
+        println!(
+            "{} simulations, {steps} steps in all, in {wall:.2} s",
+            ok.len()
+        );
     }
     if let Some(dir) = &a.out {
         write_atomic(&dir.join("table3.csv"), table_csv(&ok, false).as_bytes())?;
@@ -282,6 +299,7 @@ fn case_json(r: &CaseResult) -> serde_json::Value {
         "rotation_frequencies_rad_s": r.rotation_frequencies,
         "mesh_frequency_rad_s": r.mesh_frequency,
         "steps": r.stats.steps,
+        "rejected_steps": r.stats.rejected_steps,
         "newton_iterations": r.stats.newton_iterations,
         "contact_losses": r.stats.contact_losses,
         "wall_time_s": r.stats.wall_time_s,
@@ -291,7 +309,8 @@ fn case_json(r: &CaseResult) -> serde_json::Value {
 fn summary_json(results: &[CaseResult], opts: &PaperOptions, wall: f64) -> serde_json::Value {
     json!({
         "mesh_law": format!("{:?}", opts.mesh_law),
-        "dt_s": opts.run.dt,
+        "dt_s": if opts.run.adaptive.is_some() { serde_json::Value::Null } else { opts.run.dt.into() },
+        "adaptive_tolerance_m": opts.run.adaptive.map(|a| a.tolerance),
         "window_s": opts.run.window_length,
         "skip_s": opts.run.skip,
         "window": format!("{:?}", opts.run.window),

@@ -593,3 +593,51 @@ fn static_equilibrium_ignores_unbalance_and_ste() {
     let u = static_equilibrium(&model(p)).unwrap();
     assert_eq!(u, base);
 }
+
+#[test]
+fn adaptive_stepping_converges_on_a_backlash_impact_case() {
+    let m = impact_model(MeshLaw::Exact);
+    let duration = 4e-3;
+    let reference = {
+        let s = Settings {
+            dt: 2.5e-9,
+            duration,
+            record_every: 400,
+            ..Default::default()
+        };
+        simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium)
+            .unwrap()
+            .0
+    };
+    let scale = reference
+        .iter()
+        .map(|r| r.mesh.dte.abs())
+        .fold(0.0, f64::max);
+    let mut errors = Vec::new();
+    for tol in [1e-10, 1e-11, 1e-12] {
+        // Records every 1e-6 s (dt here is the output interval).
+        let s = Settings {
+            dt: 1e-6,
+            duration,
+            record_every: 1,
+            adaptive: Some(Adaptive {
+                tolerance: tol,
+                dt_min: 1e-9,
+                dt_max: 1e-5,
+            }),
+            ..Default::default()
+        };
+        let (rec, st) = simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap();
+        assert!(st.contact_losses > 0);
+        assert!(st.steps < 4000 * 10, "tol {tol}: {} steps", st.steps);
+        assert_eq!(rec.len(), reference.len());
+        let err = rec
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a.mesh.dte - b.mesh.dte).abs())
+            .fold(0.0, f64::max);
+        errors.push(err);
+    }
+    assert!(errors[1] < errors[0] && errors[2] < errors[1], "{errors:?}");
+    assert!(errors[2] < 1e-2 * scale, "{errors:?} of {scale}");
+}

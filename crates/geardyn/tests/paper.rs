@@ -97,3 +97,48 @@ fn reproduced_table_3() {
         }
     }
 }
+
+#[test]
+fn adaptive_stepping_reproduces_the_table_with_1000_times_fewer_steps() {
+    use geardyn::integrate::Adaptive;
+    let opts = PaperOptions {
+        run: SpectralRun {
+            adaptive: Some(Adaptive {
+                tolerance: 6e-12,
+                ..Default::default()
+            }),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let res: Vec<CaseResult> = reproduce(&opts, 0, &[], |_, _| {})
+        .into_iter()
+        .map(|r| r.unwrap())
+        .collect();
+    // The golden fast table is within 4e-5 um of the dt = 1e-9 table (docs/validation/paper.md);
+    // the target is 1e-3 um from the dt = 1e-9 table, so 9.5e-4 um from the golden one.
+    let g = golden("table3_fast.csv");
+    for (r, row) in res.iter().zip(&g) {
+        assert!(
+            r.stats.steps * 1000 <= 125_000_000,
+            "sim {}: {} steps",
+            r.sim,
+            r.stats.steps
+        );
+        for c in 0..4 {
+            let d = (r.peaks[c].amplitude * 1e6 - row[1 + c]).abs();
+            assert!(
+                d < 9.5e-4,
+                "sim {} col {c}: {} vs {} um",
+                r.sim,
+                r.peaks[c].amplitude * 1e6,
+                row[1 + c]
+            );
+            assert!(
+                (r.peaks[c].frequency - row[5 + c]).abs() < 0.01,
+                "sim {} col {c}: another bin",
+                r.sim
+            );
+        }
+    }
+}

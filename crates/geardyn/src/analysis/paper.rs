@@ -4,7 +4,7 @@
 use super::doe::{full_factorial, run_parallel, Case, Factor};
 use super::spectrum::{amplitude_spectrum, Spectrum, Window};
 use crate::error::{Error, Result};
-use crate::integrate::{simulate, InitialCondition, Record, RecordSink, Settings, Stats};
+use crate::integrate::{simulate, Adaptive, InitialCondition, Record, RecordSink, Settings, Stats};
 use crate::model::{GearPairModel, MeshLaw, Vec6};
 use crate::presets::paper_system;
 
@@ -39,6 +39,8 @@ pub struct SpectralRun {
     pub window: Window,
     /// Initial condition (the paper does not say; geardyn starts from the static equilibrium).
     pub initial: InitialCondition,
+    /// Error-controlled steps with event location instead of the fixed `dt`.
+    pub adaptive: Option<Adaptive>,
 }
 
 impl Default for SpectralRun {
@@ -50,6 +52,7 @@ impl Default for SpectralRun {
             sample_interval: 1e-5,
             window: Window::Rectangular,
             initial: InitialCondition::StaticEquilibrium,
+            adaptive: None,
         }
     }
 }
@@ -147,7 +150,11 @@ impl RecordSink for Samples {
 
 impl SpectralRun {
     fn validate(&self) -> Result<(u64, u64, usize)> {
-        let every = self.sample_interval / self.dt;
+        let every = if self.adaptive.is_some() {
+            1.0
+        } else {
+            self.sample_interval / self.dt
+        };
         if !(every.is_finite()
             && every >= 0.999_999
             && (every - every.round()).abs() < 1e-6 * every)
@@ -201,12 +208,22 @@ pub fn run_and_analyse(
 ) -> Result<Analysed> {
     let (every, first, n) = run.validate()?;
     let duration = (first as f64 + n as f64 - 1.0) * run.sample_interval;
-    let settings = Settings {
-        dt: run.dt,
-        duration: duration.max(run.dt),
-        record_every: every,
-        progress_every: 0,
-        ..Settings::default()
+    let settings = match run.adaptive {
+        None => Settings {
+            dt: run.dt,
+            duration: duration.max(run.dt),
+            record_every: every,
+            progress_every: 0,
+            ..Settings::default()
+        },
+        Some(ad) => Settings {
+            dt: run.sample_interval,
+            duration: duration.max(run.sample_interval),
+            record_every: 1,
+            progress_every: 0,
+            adaptive: Some(ad),
+            ..Settings::default()
+        },
     };
     let mut sink = Samples {
         first,

@@ -119,6 +119,9 @@ pub struct Settings {
     pub runaway_limit: f64,
     /// Call the sink's progress hook every this many steps.
     pub progress_every: u64,
+    /// Error-controlled steps with event location instead of fixed steps; `dt`
+    /// then only sets the output interval (dt * record_every).
+    pub adaptive: Option<Adaptive>,
 }
 
 impl Default for Settings {
@@ -132,6 +135,7 @@ impl Default for Settings {
             max_newton_iterations: 30,
             runaway_limit: 1e-3,
             progress_every: 1_000_000,
+            adaptive: None,
         }
     }
 }
@@ -239,6 +243,8 @@ pub struct Stats {
     pub back_contacts: u64,
     /// Records written.
     pub records: u64,
+    /// Steps rejected by the error control (adaptive stepping).
+    pub rejected_steps: u64,
     /// Wall time of the integration (s).
     pub wall_time_s: f64,
 }
@@ -395,64 +401,102 @@ fn tangent(
     s
 }
 
-/// Integrates `model` from the initial condition, streaming records to `sink`.
-pub fn simulate(
-    model: &GearPairModel,
-    settings: &Settings,
-    ic: &InitialCondition,
-    sink: &mut dyn RecordSink,
-) -> Result<Stats> {
-    settings.validate()?;
-    let clock = Instant::now();
-    let (mut u, mut v) = initial_state(model, ic)?;
-    let dt = settings.dt;
-    let n_steps = settings.steps();
-    let (am, af, gamma, beta) = settings.method.coefficients();
-    let (ks, cs) = model.support_matrices();
-    let weights = rotation_weights(model);
-    // Initial acceleration from M a0 = -f(u0, v0, 0).
-    let zero = [0.0; NDOF];
-    let mut r = [0.0; NDOF];
-    let mut ms = model.residual(0.0, &u, &v, &zero, None, &mut r);
-    let mut a = r.map(|x| -x);
-    let mut m0 = model.mass_matrix(0.0, &u);
-    if !solve_in_place(&mut m0, &mut a) {
-        return Err(Error::Integration {
-            reason: "singular mass matrix".into(),
-            time: 0.0,
-            step: 0,
-            state: u,
-        });
+/// Error-controlled stepping with event location (see [`Settings::adaptive`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adaptive {
+    /// Local error tolerance on displacements (m; rotations times r_b), per step,
+    /// estimated as dt^2 |beta - 1/6| |a_{n+1} - a_n| (Zienkiewicz & Xie 1991).
+    pub tolerance: f64,
+    /// Smallest step (s): steps that cross a mesh-stiffness jump or a contact
+    /// change are shrunk to this (event location).
+    pub dt_min: f64,
+    /// Largest step (s).
+    pub dt_max: f64,
+}
+
+impl Default for Adaptive {
+    fn default() -> Self {
+        Adaptive {
+            tolerance: 1e-12,
+            dt_min: 1e-9,
+            dt_max: 1e-5,
+        }
     }
-    let mut stats = Stats::default();
-    let record =
-        |t: f64, u: &Vec6, v: &Vec6, stats: &mut Stats, sink: &mut dyn RecordSink| -> Result<()> {
-            let mesh = model.mesh_state(t, u, v, None);
-            sink.record(&Record {
-                t,
-                u: *u,
-                v: *v,
-                mesh,
-            })
-            .map_err(|e| Error::Output { reason: e })?;
-            stats.records += 1;
-            Ok(())
-        };
-    if settings.record_every > 0 {
-        record(0.0, &u, &v, &mut stats, sink)?;
+}
+
+/// One accepted or tried step.
+struct StepOut {
+    u: Vec6,
+    v: Vec6,
+    a: Vec6,
+    ms: MeshState,
+    iters: u32,
+}
+
+/// The per-run constants of the scheme.
+struct Stepper<'a> {
+    model: &'a GearPairModel,
+    am: f64,
+    af: f64,
+    gamma: f64,
+    beta: f64,
+    ks: Vec6,
+    cs: Vec6,
+    weights: Vec6,
+    tol: f64,
+    max_iter: u32,
+}
+
+impl<'a> Stepper<'a> {
+    fn new(model: &'a GearPairModel, settings: &Settings) -> Self {
+        let (am, af, gamma, beta) = settings.method.coefficients();
+        let (ks, cs) = model.support_matrices();
+        Stepper {
+            model,
+            am,
+            af,
+            gamma,
+            beta,
+            ks,
+            cs,
+            weights: rotation_weights(model),
+            tol: settings.newton_tolerance,
+            max_iter: settings.max_newton_iterations,
+        }
     }
-    let mut last_contact = ms.contact;
-    let (cm, cf) = (1.0 - am, 1.0 - af);
-    let ck = beta * dt * dt;
-    let cg = gamma * dt;
-    for n in 0..n_steps {
-        let t0 = n as f64 * dt;
-        let t1 = (n + 1) as f64 * dt;
+
+    /// Acceleration from M a = -f(u, v, t).
+    fn acceleration(&self, t: f64, u: &Vec6, v: &Vec6, step: u64) -> Result<Vec6> {
+        let zero = [0.0; NDOF];
+        let mut r = [0.0; NDOF];
+        self.model.residual(t, u, v, &zero, None, &mut r);
+        let mut a = r.map(|x| -x);
+        let mut m = self.model.mass_matrix(t, u);
+        if !solve_in_place(&mut m, &mut a) {
+            return Err(Error::Integration {
+                reason: "singular mass matrix".into(),
+                time: t,
+                step,
+                state: *u,
+            });
+        }
+        Ok(a)
+    }
+
+    /// One step of size dt from (t0, u, v, a), Newton on a_{n+1}.
+    fn step(&self, t0: f64, dt: f64, u: &Vec6, v: &Vec6, a: &Vec6, step: u64) -> Result<StepOut> {
+        let (am, af, gamma, beta) = (self.am, self.af, self.gamma, self.beta);
+        let (cm, cf) = (1.0 - am, 1.0 - af);
+        let ck = beta * dt * dt;
+        let cg = gamma * dt;
         let tf = t0 + cf * dt;
-        let mut a1 = a;
+        let t1 = t0 + dt;
+        let mut a1 = *a;
         let mut u1 = [0.0; NDOF];
         let mut v1 = [0.0; NDOF];
+        let mut r = [0.0; NDOF];
         let mut iters = 0u32;
+        let mut ms;
         loop {
             iters += 1;
             let mut uf = [0.0; NDOF];
@@ -465,39 +509,39 @@ pub fn simulate(
                 vf[i] = cf * v1[i] + af * v[i];
                 amix[i] = cm * a1[i] + am * a[i];
             }
-            ms = model.residual(tf, &uf, &vf, &amix, None, &mut r);
-            let mut s = tangent(model, tf, &uf, &ms, cm, cf, cg, ck, &ks, &cs);
+            ms = self.model.residual(tf, &uf, &vf, &amix, None, &mut r);
+            let mut s = tangent(self.model, tf, &uf, &ms, cm, cf, cg, ck, &self.ks, &self.cs);
             let mut delta = r.map(|x| -x);
             if !solve_in_place(&mut s, &mut delta) {
                 return Err(Error::Integration {
                     reason: "singular Newton tangent".into(),
                     time: t1,
-                    step: n + 1,
-                    state: u,
+                    step,
+                    state: *u,
                 });
             }
             let mut corr: f64 = 0.0;
             for i in 0..NDOF {
                 a1[i] += delta[i];
-                corr = corr.max((ck * delta[i] * weights[i]).abs());
+                corr = corr.max((ck * delta[i] * self.weights[i]).abs());
             }
             if !corr.is_finite() {
                 return Err(Error::Integration {
                     reason: "non-finite Newton correction (NaN)".into(),
                     time: t1,
-                    step: n + 1,
-                    state: u,
+                    step,
+                    state: *u,
                 });
             }
-            if corr <= settings.newton_tolerance {
+            if corr <= self.tol {
                 break;
             }
-            if iters >= settings.max_newton_iterations {
+            if iters >= self.max_iter {
                 return Err(Error::Integration {
                     reason: format!("Newton did not converge in {iters} iterations (last correction {corr:.3e} m)"),
                     time: t1,
-                    step: n + 1,
-                    state: u,
+                    step,
+                    state: *u,
                 });
             }
         }
@@ -505,48 +549,264 @@ pub fn simulate(
             u1[i] = u[i] + dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1[i]);
             v1[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * a1[i]);
         }
-        stats.newton_iterations += iters as u64;
-        stats.max_newton_iterations = stats.max_newton_iterations.max(iters);
         if u1.iter().chain(v1.iter()).any(|x| !x.is_finite()) {
             return Err(Error::Integration {
                 reason: "non-finite state (NaN or infinity)".into(),
                 time: t1,
-                step: n + 1,
+                step,
                 state: u1,
             });
         }
-        let lim = settings.runaway_limit;
-        if [u1[0], u1[1], u1[3], u1[4], ms.h]
-            .iter()
-            .any(|x| x.abs() > lim)
-        {
-            return Err(Error::Integration {
-                reason: format!("runaway: a displacement or the mesh deflection exceeds {lim:e} m"),
-                time: t1,
-                step: n + 1,
-                state: u1,
-            });
+        Ok(StepOut {
+            u: u1,
+            v: v1,
+            a: a1,
+            ms,
+            iters,
+        })
+    }
+
+    /// Local error estimate of a step (m).
+    fn error(&self, dt: f64, a0: &Vec6, a1: &Vec6) -> f64 {
+        let c = dt * dt * (self.beta - 1.0 / 6.0).abs();
+        (0..NDOF)
+            .map(|i| (c * (a1[i] - a0[i]) * self.weights[i]).abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+fn check_runaway(settings: &Settings, out: &StepOut, t: f64, step: u64) -> Result<()> {
+    let lim = settings.runaway_limit;
+    let u = &out.u;
+    if [u[0], u[1], u[3], u[4], out.ms.h]
+        .iter()
+        .any(|x| x.abs() > lim)
+    {
+        return Err(Error::Integration {
+            reason: format!("runaway: a displacement or the mesh deflection exceeds {lim:e} m"),
+            time: t,
+            step,
+            state: *u,
+        });
+    }
+    Ok(())
+}
+
+fn count_contact(stats: &mut Stats, last: &mut Contact, now: Contact) {
+    if now != *last {
+        if now == Contact::Separated {
+            stats.contact_losses += 1;
+        } else if now == Contact::Back {
+            stats.back_contacts += 1;
         }
-        if ms.contact != last_contact {
-            if ms.contact == Contact::Separated {
-                stats.contact_losses += 1;
-            } else if ms.contact == Contact::Back {
-                stats.back_contacts += 1;
-            }
-            last_contact = ms.contact;
-        }
-        u = u1;
-        v = v1;
-        a = a1;
+        *last = now;
+    }
+}
+
+fn record(
+    model: &GearPairModel,
+    t: f64,
+    u: &Vec6,
+    v: &Vec6,
+    stats: &mut Stats,
+    sink: &mut dyn RecordSink,
+) -> Result<()> {
+    let mesh = model.mesh_state(t, u, v, None);
+    sink.record(&Record {
+        t,
+        u: *u,
+        v: *v,
+        mesh,
+    })
+    .map_err(|e| Error::Output { reason: e })?;
+    stats.records += 1;
+    Ok(())
+}
+
+/// Integrates `model` from the initial condition, streaming records to `sink`:
+/// fixed steps of `settings.dt`, or error-controlled steps with event location
+/// when `settings.adaptive` is set.
+pub fn simulate(
+    model: &GearPairModel,
+    settings: &Settings,
+    ic: &InitialCondition,
+    sink: &mut dyn RecordSink,
+) -> Result<Stats> {
+    settings.validate()?;
+    if let Some(ad) = settings.adaptive {
+        return simulate_adaptive(model, settings, &ad, ic, sink);
+    }
+    let clock = Instant::now();
+    let (mut u, mut v) = initial_state(model, ic)?;
+    let dt = settings.dt;
+    let n_steps = settings.steps();
+    let stepper = Stepper::new(model, settings);
+    let mut a = stepper.acceleration(0.0, &u, &v, 0)?;
+    let mut last_contact = model.mesh_state(0.0, &u, &v, None).contact;
+    let mut stats = Stats::default();
+    if settings.record_every > 0 {
+        record(model, 0.0, &u, &v, &mut stats, sink)?;
+    }
+    for n in 0..n_steps {
+        let t0 = n as f64 * dt;
+        let t1 = (n + 1) as f64 * dt;
+        let out = stepper.step(t0, t1 - t0, &u, &v, &a, n + 1)?;
+        stats.newton_iterations += out.iters as u64;
+        stats.max_newton_iterations = stats.max_newton_iterations.max(out.iters);
+        check_runaway(settings, &out, t1, n + 1)?;
+        count_contact(&mut stats, &mut last_contact, out.ms.contact);
+        u = out.u;
+        v = out.v;
+        a = out.a;
         stats.steps = n + 1;
         if settings.record_every > 0 && (n + 1) % settings.record_every == 0 {
-            record(t1, &u, &v, &mut stats, sink)?;
+            record(model, t1, &u, &v, &mut stats, sink)?;
         }
         if settings.progress_every > 0 && (n + 1) % settings.progress_every == 0 {
             sink.progress(n + 1, n_steps);
         }
     }
     sink.progress(n_steps, n_steps);
+    stats.wall_time_s = clock.elapsed().as_secs_f64();
+    Ok(stats)
+}
+
+/// Pinion angle that sets the mesh phase (as in [`GearPairModel::mesh_state`]).
+fn mesh_angle(model: &GearPairModel, t: f64, u: &Vec6, v: &Vec6) -> (f64, f64, f64) {
+    let ms = model.mesh_state(t, u, v, None);
+    let p = &model.params;
+    let extra = match p.mesh_law {
+        crate::model::MeshLaw::Paper => 0.0,
+        crate::model::MeshLaw::Exact => {
+            ms.psi
+                - model
+                    .params
+                    .pair
+                    .window(p.pair.centre_distance)
+                    .pressure_angle
+        }
+    };
+    (
+        p.speeds[0] * t + u[2] + extra,
+        ms.centre_distance,
+        p.speeds[0] + v[2],
+    )
+}
+
+/// Adaptive stepping: the step follows the local error estimate; a step that
+/// would cross a window edge of the contact (where k_m jumps) ends just before
+/// it, and the edge is crossed with one step of dt_min; a step in which the
+/// contact state changes (contact loss, re-contact) is retried with smaller
+/// steps down to dt_min. Records fall on multiples of dt * record_every exactly.
+fn simulate_adaptive(
+    model: &GearPairModel,
+    settings: &Settings,
+    ad: &Adaptive,
+    ic: &InitialCondition,
+    sink: &mut dyn RecordSink,
+) -> Result<Stats> {
+    let clock = Instant::now();
+    let (mut u, mut v) = initial_state(model, ic)?;
+    let stepper = Stepper::new(model, settings);
+    let mut a = stepper.acceleration(0.0, &u, &v, 0)?;
+    let mut last_contact = model.mesh_state(0.0, &u, &v, None).contact;
+    let mut stats = Stats::default();
+    let interval = settings.dt * settings.record_every.max(1) as f64;
+    let n_records = (settings.duration / interval).round() as u64;
+    let t_end = n_records as f64 * interval;
+    if settings.record_every > 0 {
+        record(model, 0.0, &u, &v, &mut stats, sink)?;
+    }
+    let mesh = model.params.stiffness.mesh;
+    let mut t = 0.0;
+    let mut dt = ad.dt_max.min(interval);
+    let mut next_record = 1u64;
+    let mut step = 0u64;
+    let mut crossing = false;
+    while next_record <= n_records {
+        let t_rec = next_record as f64 * interval;
+        let mut h = dt.min(t_rec - t).max(ad.dt_min.min(t_rec - t));
+        // Event location at the window edges: stop just short of the next edge.
+        if model.params.mesh_enabled && !crossing {
+            let (angle, d, w) = mesh_angle(model, t, &u, &v);
+            let ds = mesh.distance_to_next_edge(angle, d);
+            let rate = mesh.pinion_base_radius * w.abs();
+            if rate > 0.0 {
+                let t_edge = ds / rate;
+                // Margin for the speed changing within the step.
+                let margin = 0.5 * ad.dt_min + 1e-3 * h;
+                if t_edge < h + margin {
+                    if t_edge > margin + ad.dt_min {
+                        h = t_edge - margin;
+                    } else {
+                        h = ad.dt_min;
+                        crossing = true;
+                    }
+                }
+            }
+        }
+        let h = h.min(t_rec - t);
+        step += 1;
+        let tiny = h <= ad.dt_min * 1.000_001;
+        let out = match stepper.step(t, h, &u, &v, &a, step) {
+            Ok(o) => o,
+            // Newton may fail when a step is too long for the nonlinearity: retry shorter.
+            Err(_) if !tiny => {
+                dt = (0.25 * h).max(ad.dt_min);
+                stats.rejected_steps += 1;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let err = stepper.error(h, &a, &out.a);
+        let contact_changed = out.ms.contact != last_contact;
+        if !tiny && !crossing && (err > ad.tolerance || contact_changed) {
+            // Reject: shrink (to dt_min at most) and retry.
+            let shrink = if contact_changed {
+                0.25
+            } else {
+                (0.9 * (ad.tolerance / err).cbrt()).clamp(0.1, 0.9)
+            };
+            dt = (h * shrink).max(ad.dt_min);
+            stats.rejected_steps += 1;
+            continue;
+        }
+        stats.newton_iterations += out.iters as u64;
+        stats.max_newton_iterations = stats.max_newton_iterations.max(out.iters);
+        check_runaway(settings, &out, t + h, step)?;
+        count_contact(&mut stats, &mut last_contact, out.ms.contact);
+        t += h;
+        if (t_rec - t).abs() <= 1e-9 * interval {
+            t = t_rec;
+        }
+        u = out.u;
+        v = out.v;
+        a = out.a;
+        stats.steps += 1;
+        if crossing {
+            // Start the next step from the force after the jump.
+            a = stepper.acceleration(t, &u, &v, step)?;
+            crossing = false;
+        }
+        // Next step from the error estimate (cubic in dt).
+        let grow = if err > 0.0 {
+            (0.9 * (ad.tolerance / err).cbrt()).clamp(0.2, 2.0)
+        } else {
+            2.0
+        };
+        dt = (h * grow).clamp(ad.dt_min, ad.dt_max);
+        if t >= t_rec {
+            if settings.record_every > 0 {
+                record(model, t, &u, &v, &mut stats, sink)?;
+            }
+            next_record += 1;
+            if settings.progress_every > 0 {
+                let done = (t / t_end * settings.steps() as f64) as u64;
+                sink.progress(done, settings.steps());
+            }
+        }
+    }
+    sink.progress(settings.steps(), settings.steps());
     stats.wall_time_s = clock.elapsed().as_secs_f64();
     Ok(stats)
 }

@@ -83,6 +83,26 @@ impl MeshGeometry {
         }
     }
 
+    /// Distance along the line of action (m) that the pairs must still travel
+    /// until one of them reaches a window edge (the start or the end of
+    /// contact) at pinion angle `pinion_angle` and centre distance d: where k_m jumps.
+    pub fn distance_to_next_edge(&self, pinion_angle: f64, d: f64) -> f64 {
+        let (_, start, end) = self.window(d);
+        let base = self.nominal_start + self.phase(pinion_angle) * self.base_pitch;
+        let mut best = f64::INFINITY;
+        let mut s = base - 2.0 * self.base_pitch;
+        for _ in 0..MAX_PAIRS + 4 {
+            for edge in [start, end] {
+                let gap = edge - s;
+                if gap > 0.0 && gap < best {
+                    best = gap;
+                }
+            }
+            s += self.base_pitch;
+        }
+        best
+    }
+
     /// The tooth pairs in contact at pinion angle `pinion_angle` (rad) and centre distance d (m).
     #[inline]
     pub fn pairs(&self, pinion_angle: f64, d: f64) -> PairsInContact {
