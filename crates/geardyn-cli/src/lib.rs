@@ -2,6 +2,7 @@
 //! result files and plots. The binary (`src/main.rs`) only parses the command
 //! line and maps errors to exit codes; everything here can be tested directly.
 
+pub mod bench_cmd;
 pub mod config;
 pub mod doe_cmd;
 pub mod output;

@@ -2,7 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
-use geardyn_cli::{config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd};
+use geardyn_cli::{bench_cmd, config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd};
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -65,6 +65,20 @@ enum Command {
         /// Reuse the cases an earlier, interrupted run of the same design finished in --out.
         #[arg(long)]
         resume: bool,
+    },
+    /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
+    /// exact forms, with and without unbalance), the cost of recording, and the
+    /// wall time of the default paper reproduction on 1 and 2 threads.
+    Bench {
+        /// Print one JSON object (keys ns_per_step_paper_form, ns_per_step_exact_form, ...).
+        #[arg(long)]
+        json: bool,
+        /// Steps per measurement.
+        #[arg(long, default_value_t = 200_000)]
+        steps: u64,
+        /// Repeats (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
     },
     /// Reproduce a published result: `geardyn reproduce paper` runs the founding
     /// paper's Table 2 and prints its Table 3 beside the paper's values.
@@ -188,6 +202,11 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
         Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
+        Command::Bench {
+            json,
+            steps,
+            repeats,
+        } => bench_cmd::run(json, steps, repeats),
         Command::Doe {
             config,
             out,

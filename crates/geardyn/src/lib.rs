@@ -18,6 +18,7 @@
 
 pub mod analysis;
 pub mod error;
+pub mod fastmath;
 pub mod geometry;
 pub mod integrate;
 pub mod linalg;

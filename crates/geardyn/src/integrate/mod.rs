@@ -5,7 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::linalg::solve_in_place;
-use crate::model::{Contact, GearPairModel, Mat6, MeshState, Vec6, NDOF};
+use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 use std::time::Instant;
 
 /// The time-stepping scheme.
@@ -369,38 +369,6 @@ pub fn initial_state(model: &GearPairModel, ic: &InitialCondition) -> Result<(Ve
     }
 }
 
-/// The tangent (1 - a_m) M + (1 - a_f) (gamma dt C_t + beta dt^2 K_t).
-#[allow(clippy::too_many_arguments)]
-fn tangent(
-    model: &GearPairModel,
-    t: f64,
-    u: &Vec6,
-    ms: &MeshState,
-    cm: f64,
-    cf: f64,
-    cg: f64,
-    ck: f64,
-    ks: &Vec6,
-    cs: &Vec6,
-) -> Mat6 {
-    let mut s = model.mass_matrix(t, u);
-    for i in 0..NDOF {
-        for j in 0..NDOF {
-            s[i][j] *= cm;
-        }
-        s[i][i] += cf * (ck * ks[i] + cg * cs[i]);
-    }
-    if ms.contact != Contact::Separated {
-        let w = cf * (ck * ms.stiffness + cg * ms.damping);
-        for i in 0..NDOF {
-            for j in 0..NDOF {
-                s[i][j] += w * ms.grad[i] * ms.grad_h[j];
-            }
-        }
-    }
-    s
-}
-
 /// Error-controlled stepping with event location (see [`Settings::adaptive`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Adaptive {
@@ -442,6 +410,7 @@ struct Stepper<'a> {
     beta: f64,
     ks: Vec6,
     cs: Vec6,
+    mass_diag: Vec6,
     weights: Vec6,
     tol: f64,
     max_iter: u32,
@@ -451,7 +420,11 @@ impl<'a> Stepper<'a> {
     fn new(model: &'a GearPairModel, settings: &Settings) -> Self {
         let (am, af, gamma, beta) = settings.method.coefficients();
         let (ks, cs) = model.support_matrices();
+        let m = model.masses();
+        let j = model.inertias();
+        let me2 = model.unbalance_inertias();
         Stepper {
+            mass_diag: [m[0], m[0], j[0] + me2[0], m[1], m[1], j[1] + me2[1]],
             model,
             am,
             af,
@@ -510,16 +483,14 @@ impl<'a> Stepper<'a> {
                 amix[i] = cm * a1[i] + am * a[i];
             }
             ms = self.model.residual(tf, &uf, &vf, &amix, None, &mut r);
-            let mut s = tangent(self.model, tf, &uf, &ms, cm, cf, cg, ck, &self.ks, &self.cs);
-            let mut delta = r.map(|x| -x);
-            if !solve_in_place(&mut s, &mut delta) {
-                return Err(Error::Integration {
+            let delta = self
+                .solve_tangent(tf, &uf, &ms, cm, cf, cg, ck, &r)
+                .ok_or_else(|| Error::Integration {
                     reason: "singular Newton tangent".into(),
                     time: t1,
                     step,
                     state: *u,
-                });
-            }
+                })?;
             let mut corr: f64 = 0.0;
             for i in 0..NDOF {
                 a1[i] += delta[i];
@@ -564,6 +535,105 @@ impl<'a> Stepper<'a> {
             ms,
             iters,
         })
+    }
+
+    /// Solves S delta = -r in O(n) for the tangent
+    /// S = A + w g g_h^T, A = (1 - a_m) M(u) + (1 - a_f)(gamma dt C_s + beta dt^2 K_s),
+    /// w = (1 - a_f)(beta dt^2 k_m + gamma dt c_m) in contact: A is block diagonal
+    /// with one arrow-shaped 3 x 3 block per gear (the unbalance couples x and y
+    /// to the rotation only), solved by eliminating the translations; the rank-one
+    /// mesh term by Sherman-Morrison.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_tangent(
+        &self,
+        t: f64,
+        u: &Vec6,
+        ms: &MeshState,
+        cm: f64,
+        cf: f64,
+        cg: f64,
+        ck: f64,
+        r: &Vec6,
+    ) -> Option<Vec6> {
+        let p = &self.model.params;
+        let me = self.model.unbalance_moments();
+        let mut d = [0.0; NDOF];
+        for i in 0..NDOF {
+            d[i] = cm * self.mass_diag[i] + cf * (ck * self.ks[i] + cg * self.cs[i]);
+        }
+        if me == [0.0; 2] {
+            // No unbalance: A is diagonal.
+            let mut dinv = [0.0; NDOF];
+            for i in 0..NDOF {
+                if d[i] == 0.0 || !d[i].is_finite() {
+                    return None;
+                }
+                dinv[i] = 1.0 / d[i];
+            }
+            let mut x = [0.0; NDOF];
+            for i in 0..NDOF {
+                x[i] = -r[i] * dinv[i];
+            }
+            if ms.contact != Contact::Separated {
+                let w = cf * (ck * ms.stiffness + cg * ms.damping);
+                let (mut gx, mut gy) = (0.0, 0.0);
+                for i in 0..NDOF {
+                    gx += ms.grad_h[i] * x[i];
+                    gy += ms.grad_h[i] * ms.grad[i] * dinv[i];
+                }
+                let den = 1.0 + w * gy;
+                if den == 0.0 || !den.is_finite() {
+                    return None;
+                }
+                let f = w * gx / den;
+                for i in 0..NDOF {
+                    x[i] -= f * ms.grad[i] * dinv[i];
+                }
+            }
+            return Some(x);
+        }
+        // Arrow couplings (x-th, y-th) per gear.
+        let mut pq = [[0.0; 2]; 2];
+        for k in 0..2 {
+            if me[k] != 0.0 {
+                let th = p.speeds[k] * t + u[3 * k + 2] + p.unbalance[k].phase;
+                let (s, c) = th.sin_cos();
+                pq[k] = [-cm * me[k] * s, cm * me[k] * c];
+            }
+        }
+        let arrow = |b: &Vec6| -> Option<Vec6> {
+            let mut x = [0.0; NDOF];
+            for k in 0..2 {
+                let o = 3 * k;
+                let [pp, qq] = pq[k];
+                let (dx, dy, dz) = (d[o], d[o + 1], d[o + 2]);
+                let schur = dz - pp * pp / dx - qq * qq / dy;
+                if dx == 0.0 || dy == 0.0 || schur == 0.0 || !schur.is_finite() {
+                    return None;
+                }
+                let z = (b[o + 2] - pp * b[o] / dx - qq * b[o + 1] / dy) / schur;
+                x[o] = (b[o] - pp * z) / dx;
+                x[o + 1] = (b[o + 1] - qq * z) / dy;
+                x[o + 2] = z;
+            }
+            Some(x)
+        };
+        let mut x = arrow(&r.map(|v| -v))?;
+        if ms.contact != Contact::Separated {
+            let w = cf * (ck * ms.stiffness + cg * ms.damping);
+            let ag = arrow(&ms.grad)?;
+            let gx: f64 = (0..NDOF).map(|i| ms.grad_h[i] * x[i]).sum();
+            let gy: f64 = (0..NDOF).map(|i| ms.grad_h[i] * ag[i]).sum();
+            let den = 1.0 + w * gy;
+            if den == 0.0 || !den.is_finite() {
+                return None;
+            }
+            let f = w * gx / den;
+            for i in 0..NDOF {
+                x[i] -= f * ag[i];
+            }
+        }
+        Some(x)
     }
 
     /// Local error estimate of a step (m).

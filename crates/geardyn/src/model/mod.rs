@@ -20,6 +20,7 @@ pub mod linear;
 pub mod ste;
 
 use crate::error::{positive, Error, Result};
+use crate::fastmath;
 use crate::geometry::{inv, GearPair};
 use crate::stiffness::MeshStiffness;
 pub use ste::StaticTransmissionError;
@@ -172,6 +173,8 @@ pub struct GearPairModel {
     rsum: f64,
     d0: f64,
     alpha0: f64,
+    sin_alpha0: f64,
+    cos_alpha0: f64,
     inv_alpha0: f64,
     damping_factor: f64,
     rot_rate_offset: f64,
@@ -259,6 +262,8 @@ impl GearPairModel {
             rsum,
             d0,
             alpha0,
+            sin_alpha0: alpha0.sin(),
+            cos_alpha0: alpha0.cos(),
             inv_alpha0: inv(alpha0),
             damping_factor,
             rot_rate_offset,
@@ -279,6 +284,16 @@ impl GearPairModel {
     /// Masses (kg) of pinion and gear.
     pub fn masses(&self) -> [f64; 2] {
         self.mass
+    }
+
+    /// Unbalance moments m e (kg m) of pinion and gear.
+    pub fn unbalance_moments(&self) -> [f64; 2] {
+        self.me
+    }
+
+    /// The unbalance's added polar inertias m e^2 (kg m^2).
+    pub fn unbalance_inertias(&self) -> [f64; 2] {
+        self.me2
     }
 
     /// Polar inertias (kg m^2).
@@ -310,14 +325,23 @@ impl GearPairModel {
         let dy_c = u[4] - u[1];
         let d2 = dx_c * dx_c + dy_c * dy_c;
         let d = d2.sqrt();
-        let beta = dy_c.atan2(dx_c);
+        // beta, alpha and psi move by micro-radians: series about the nominal
+        // values (crate::fastmath), exact to rounding, no library calls.
+        let beta = if dx_c > 0.0 {
+            fastmath::atan(dy_c / dx_c)
+        } else {
+            dy_c.atan2(dx_c)
+        };
         let cos_a = rsum / d;
-        let alpha = cos_a.acos();
         let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+        // alpha = alpha_0 + asin(sin(alpha - alpha_0)).
+        let alpha = self.alpha0 + fastmath::asin(sin_a * self.cos_alpha0 - cos_a * self.sin_alpha0);
         let tan_a = sin_a / cos_a;
         let inv_a = tan_a - alpha;
         let psi = alpha - beta;
-        let (spsi, cpsi) = psi.sin_cos();
+        let (sd, cd) = fastmath::sin_cos(psi - self.alpha0);
+        let spsi = self.sin_alpha0 * cd + self.cos_alpha0 * sd;
+        let cpsi = self.cos_alpha0 * cd - self.sin_alpha0 * sd;
         let backlash = p.half_backlash + rsum * (inv_a - self.inv_alpha0);
         let rot = self.rb[0] * u[2] + self.rb[1] * u[5] + self.rot_rate_offset * t;
         let rot_rate = self.rb[0] * v[2] + self.rb[1] * v[5] + self.rot_rate_offset;

@@ -1,0 +1,131 @@
+//! `geardyn bench`: the cost of a step, of recording, and of the paper reproduction.
+
+use anyhow::Result;
+use geardyn::analysis::paper::{reproduce, PaperOptions, SpectralRun};
+use geardyn::integrate::{
+    simulate, static_equilibrium, Adaptive, InitialCondition, Record, RecordSink, Settings,
+};
+use geardyn::model::{GearPairModel, MeshLaw};
+use geardyn::presets::paper_system;
+use serde_json::json;
+
+struct Null;
+impl RecordSink for Null {
+    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+        std::hint::black_box(r);
+        Ok(())
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Median ns per step of `steps` Newmark steps at dt = 1e-9 on the paper's simulation `sim`.
+fn ns_per_step(
+    sim: usize,
+    law: MeshLaw,
+    steps: u64,
+    record_every: u64,
+    repeats: usize,
+) -> Result<f64> {
+    let m = GearPairModel::new(paper_system(sim, law))?;
+    let u = static_equilibrium(&m)?;
+    let s = Settings {
+        dt: 1e-9,
+        duration: steps as f64 * 1e-9,
+        record_every,
+        ..Default::default()
+    };
+    let ic = InitialCondition::Given { u, v: [0.0; 6] };
+    let mut times = Vec::new();
+    for _ in 0..repeats {
+        let st = simulate(&m, &s, &ic, &mut Null)?;
+        times.push(st.wall_time_s / st.steps as f64 * 1e9);
+    }
+    Ok(median(times))
+}
+
+fn peak_memory_kib() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Runs `geardyn bench`.
+pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
+    let paper = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats)?;
+    let exact = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats)?;
+    let paper_unb = ns_per_step(4, MeshLaw::Paper, steps, 0, repeats)?;
+    let exact_unb = ns_per_step(4, MeshLaw::Exact, steps, 0, repeats)?;
+    let exact_rec = ns_per_step(1, MeshLaw::Exact, steps, 1, repeats)?;
+    let mut repro = Vec::new();
+    for threads in [1usize, 2] {
+        let opts = PaperOptions {
+            run: SpectralRun {
+                adaptive: Some(Adaptive {
+                    tolerance: crate::reproduce_cmd::DEFAULT_TOLERANCE,
+                    ..Default::default()
+                }),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut walls = Vec::new();
+        let mut steps_total = 0;
+        for _ in 0..repeats.max(1) {
+            let t = std::time::Instant::now();
+            let res = reproduce(&opts, threads, &[], |_, _| {});
+            walls.push(t.elapsed().as_secs_f64());
+            steps_total = res
+                .iter()
+                .filter_map(|r| r.as_ref().ok())
+                .map(|r| r.stats.steps)
+                .sum::<u64>();
+        }
+        repro.push((threads, median(walls), steps_total));
+    }
+    let mem = peak_memory_kib();
+    let v = json!({
+        "machine": format!("{} logical cores", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+        "ns_per_step_paper_form": paper,
+        "ns_per_step_exact_form": exact,
+        "ns_per_step_paper_form_unbalance": paper_unb,
+        "ns_per_step_exact_form_unbalance": exact_unb,
+        "ns_per_step_exact_form_recording_every_step": exact_rec,
+        "recording_cost_ns_per_record": exact_rec - exact,
+        "steps_per_measurement": steps,
+        "repeats": repeats,
+        "reproduce_paper_adaptive": repro.iter().map(|(t, w, s)| json!({"threads": t, "wall_s": w, "steps": s})).collect::<Vec<_>>(),
+        "peak_memory_kib": mem,
+    });
+    if json_out {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps)");
+        println!("| measurement | value |\n|---|---|");
+        println!("| ns per step, paper form | {paper:.1} |");
+        println!("| ns per step, exact form | {exact:.1} |");
+        println!("| ns per step, paper form, unbalance (sim 4) | {paper_unb:.1} |");
+        println!("| ns per step, exact form, unbalance (sim 4) | {exact_unb:.1} |");
+        println!(
+            "| ns per record (exact form, recording every step) | {:.1} |",
+            exact_rec - exact
+        );
+        for (t, w, s) in &repro {
+            println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
+        }
+        if let Some(m) = mem {
+            println!(
+                "| peak memory of this process (MiB) | {:.1} |",
+                m as f64 / 1024.0
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,67 @@
+//! Small-argument series for the hot loop. The supports deflect by micrometres
+//! on a centre distance of about 0.2 m, so the angles that change (beta, and
+//! alpha and psi relative to their nominal values) stay below 1e-3 rad. Each
+//! function uses its series below [`SMALL`], where the first omitted term is
+//! below 4e-20 of the result (about 1/5000 of an ulp), and the library function
+//! otherwise.
+
+/// Largest argument for the series.
+pub const SMALL: f64 = 5e-3;
+
+/// atan(t): t - t^3/3 + t^5/5 - t^7/7 for |t| < SMALL (omitted: t^9/9).
+#[inline]
+pub fn atan(t: f64) -> f64 {
+    if t.abs() < SMALL {
+        let t2 = t * t;
+        t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0))))
+    } else {
+        t.atan()
+    }
+}
+
+/// asin(x): x + x^3/6 + 3x^5/40 + 5x^7/112 for |x| < SMALL (omitted: 35 x^9/1152).
+#[inline]
+pub fn asin(x: f64) -> f64 {
+    if x.abs() < SMALL {
+        let x2 = x * x;
+        x * (1.0 + x2 * (1.0 / 6.0 + x2 * (3.0 / 40.0 + x2 * (5.0 / 112.0))))
+    } else {
+        x.asin()
+    }
+}
+
+/// (sin d, cos d) by Taylor to d^8 for |d| < SMALL (omitted: d^9/9!).
+#[inline]
+pub fn sin_cos(d: f64) -> (f64, f64) {
+    if d.abs() < SMALL {
+        let d2 = d * d;
+        let s = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+        let c = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))));
+        (s, c)
+    } else {
+        d.sin_cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 4.0 * f64::EPSILON * b.abs().max(f64::MIN_POSITIVE)
+    }
+
+    #[test]
+    fn series_agree_with_the_library_to_a_few_ulp() {
+        let mut x = 1e-9;
+        while x < 0.02 {
+            for v in [x, -x] {
+                assert!(close(atan(v), v.atan()), "atan {v}");
+                assert!(close(asin(v), v.asin()), "asin {v}");
+                let (s, c) = sin_cos(v);
+                assert!(close(s, v.sin()) && close(c, v.cos()), "sin_cos {v}");
+            }
+            x *= 1.013;
+        }
+    }
+}
