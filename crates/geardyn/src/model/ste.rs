@@ -157,32 +157,28 @@ impl StaticTransmissionError {
                 mesh_frequency,
                 amplitudes,
                 phases,
-            } => {
-                let mut e = 0.0;
-                let mut de = 0.0;
-                for (j, a) in amplitudes.iter().enumerate() {
-                    let w = mesh_frequency * (j + 1) as f64;
-                    let ph = phases.get(j).copied().unwrap_or(0.0);
-                    let (s, c) = (w * t + ph).sin_cos();
-                    e += a * s;
-                    de += a * w * c;
-                }
-                (e, de)
-            }
+            } => sum_of_sines(
+                t,
+                amplitudes.iter().enumerate().map(|(j, a)| {
+                    (
+                        mesh_frequency * (j + 1) as f64,
+                        *a,
+                        phases.get(j).copied().unwrap_or(0.0),
+                    )
+                }),
+            ),
             StaticTransmissionError::Random {
                 frequencies,
                 amplitudes,
                 phases,
-            } => {
-                let mut e = 0.0;
-                let mut de = 0.0;
-                for ((w, a), ph) in frequencies.iter().zip(amplitudes).zip(phases) {
-                    let (s, c) = (w * t + ph).sin_cos();
-                    e += a * s;
-                    de += a * w * c;
-                }
-                (e, de)
-            }
+            } => sum_of_sines(
+                t,
+                frequencies
+                    .iter()
+                    .zip(amplitudes)
+                    .zip(phases)
+                    .map(|((w, a), ph)| (*w, *a, *ph)),
+            ),
             StaticTransmissionError::Table {
                 times,
                 values,
@@ -213,6 +209,17 @@ impl StaticTransmissionError {
             }
         }
     }
+}
+
+/// sum a sin(w t + ph) and its time derivative over (w, a, ph) terms.
+fn sum_of_sines(t: f64, terms: impl Iterator<Item = (f64, f64, f64)>) -> (f64, f64) {
+    let (mut e, mut de) = (0.0, 0.0);
+    for (w, a, ph) in terms {
+        let (s, c) = (w * t + ph).sin_cos();
+        e += a * s;
+        de += a * w * c;
+    }
+    (e, de)
 }
 
 #[cfg(test)]
