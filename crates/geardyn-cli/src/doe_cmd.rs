@@ -59,7 +59,7 @@ pub struct AnalysisConfig {
     pub window: String,
 }
 
-fn default_window() -> f64 {
+pub(crate) fn default_window() -> f64 {
     0.125
 }
 fn default_interval() -> f64 {
@@ -80,7 +80,8 @@ impl Default for AnalysisConfig {
     }
 }
 
-fn set_key(root: &mut toml::Value, key: &str, value: f64) -> std::result::Result<(), String> {
+/// Sets the dotted `key` of a parsed config to `value` (the key must exist).
+pub fn set_key(root: &mut toml::Value, key: &str, value: f64) -> std::result::Result<(), String> {
     let mut cur = root;
     let parts: Vec<&str> = key.split('.').collect();
     for (i, p) in parts.iter().enumerate() {
@@ -137,7 +138,7 @@ fn peaks_json(a: &geardyn::analysis::paper::Analysed) -> serde_json::Value {
 }
 
 /// FNV-1a, a fixed 64-bit hash: identifies a design across runs and builds.
-fn fnv1a(parts: &[&str]) -> String {
+pub fn fnv1a(parts: &[&str]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for p in parts {
         for b in p.bytes().chain(std::iter::once(0)) {

@@ -10,3 +10,4 @@ pub mod plot;
 pub mod reproduce_cmd;
 pub mod simulate_cmd;
 pub mod stiffness_cmd;
+pub mod sweep_cmd;

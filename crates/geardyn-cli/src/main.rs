@@ -2,7 +2,9 @@
 //!
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
-use geardyn_cli::{bench_cmd, config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd};
+use geardyn_cli::{
+    bench_cmd, config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd, sweep_cmd,
+};
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -66,6 +68,28 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
+    /// Parameter sweeps: `geardyn sweep SWEEP.toml --out DIR` on all cores here, or
+    /// `plan` / `run-case` / `collect` for Slurm job arrays (docs/cluster.md).
+    #[command(args_conflicts_with_subcommands = true)]
+    Sweep {
+        /// Cluster steps.
+        #[command(subcommand)]
+        action: Option<SweepAction>,
+        /// The sweep's TOML file (for a run on this machine).
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Threads (0: all cores); results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Reuse the cases an earlier, interrupted run of the same sweep finished.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
     /// exact forms, with and without unbalance), the cost of recording, and the
     /// wall time of the default paper reproduction on 1 and 2 threads.
@@ -126,6 +150,82 @@ enum Command {
     },
 }
 
+/// Slurm options shared by `plan` and `collect --resubmit`.
+#[derive(Debug, clap::Args)]
+struct SlurmArgs {
+    /// At most this many array tasks at once (`--array=0-N%M`).
+    #[arg(long, default_value_t = 32)]
+    max_parallel: usize,
+    /// Time limit per task (sbatch `--time`).
+    #[arg(long, default_value = "01:00:00")]
+    time: String,
+    /// Memory per task in MB (sbatch `--mem`).
+    #[arg(long, default_value_t = 1000)]
+    mem_mb: u64,
+    /// CPUs per task (sbatch `--cpus-per-task`).
+    #[arg(long, default_value_t = 1)]
+    cpus: usize,
+    /// Partition (sbatch `--partition`).
+    #[arg(long)]
+    partition: Option<String>,
+    /// The geardyn binary the tasks run (default: this one).
+    #[arg(long)]
+    geardyn: Option<String>,
+}
+
+impl SlurmArgs {
+    fn options(&self) -> sweep_cmd::SlurmOptions {
+        sweep_cmd::SlurmOptions {
+            max_parallel: self.max_parallel,
+            time: self.time.clone(),
+            mem_mb: self.mem_mb,
+            cpus: self.cpus,
+            partition: self.partition.clone(),
+            geardyn: self.geardyn.clone().unwrap_or_else(|| {
+                std::env::current_exe()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_else(|_| "geardyn".into())
+            }),
+        }
+    }
+}
+
+/// `geardyn sweep` steps for a cluster.
+#[derive(Debug, Subcommand)]
+enum SweepAction {
+    /// Write DIR/plan.json, cases.csv and job.sbatch (a Slurm job array).
+    Plan {
+        /// The sweep's TOML file.
+        config: PathBuf,
+        /// The sweep folder (shared by all tasks).
+        #[arg(long)]
+        out: PathBuf,
+        /// Cases per array task.
+        #[arg(long, default_value_t = 1)]
+        chunk: usize,
+        #[command(flatten)]
+        slurm: SlurmArgs,
+    },
+    /// Run one array task's cases: `--case $SLURM_ARRAY_TASK_ID`.
+    RunCase {
+        /// The sweep folder.
+        dir: PathBuf,
+        /// Array task index.
+        #[arg(long)]
+        case: usize,
+    },
+    /// Gather DIR/results.csv; list missing and failed cases.
+    Collect {
+        /// The sweep folder.
+        dir: PathBuf,
+        /// Also write DIR/job_missing.sbatch for the tasks that lack cases.
+        #[arg(long)]
+        resubmit: bool,
+        #[command(flatten)]
+        slurm: SlurmArgs,
+    },
+}
+
 /// What `reproduce` can reproduce.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum Target {
@@ -173,6 +273,12 @@ fn main() -> ExitCode {
     };
     // No panic reaches a user: a bug shows as an internal error with exit code 1.
     std::panic::set_hook(Box::new(|info| {
+        // A closed pipe (`geardyn ... | head`) is not a bug: end quietly, as a
+        // program killed by SIGPIPE would (status 141).
+        let text = info.to_string();
+        if text.contains("Broken pipe") {
+            std::process::exit(141);
+        }
         eprintln!("error: internal error in geardyn (please report it with the input that caused it): {info}");
     }));
     let outcome = std::panic::catch_unwind(move || dispatch(cli.command));
@@ -207,6 +313,19 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             steps,
             repeats,
         } => bench_cmd::run(json, steps, repeats),
+        Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, slurm }), .. } => {
+            sweep_cmd::plan(&config, &out, chunk, &slurm.options())
+        }
+        Command::Sweep { action: Some(SweepAction::RunCase { dir, case }), .. } => sweep_cmd::run_case(&dir, case),
+        Command::Sweep { action: Some(SweepAction::Collect { dir, resubmit, slurm }), .. } => {
+            sweep_cmd::collect(&dir, resubmit.then(|| slurm.options()).as_ref())
+        }
+        Command::Sweep { action: None, config, out, threads, resume, quiet } => match (config, out) {
+            (Some(c), Some(o)) => sweep_cmd::run_local(&c, &o, threads, resume, quiet),
+            _ => Err(anyhow::Error::new(config::InputError(
+                "usage: geardyn sweep SWEEP.toml --out DIR (or geardyn sweep plan|run-case|collect ...)".into(),
+            ))),
+        },
         Command::Doe {
             config,
             out,

@@ -236,3 +236,104 @@ pub fn figure2(dir: &Path, r: &geardyn::analysis::paper::CaseResult) -> Result<(
     write_atomic(&dir.join("figure2.svg"), svg.as_bytes())?;
     Ok(())
 }
+
+fn draw_sweep<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    name: &str,
+    rows: &[(Vec<f64>, f64, f64)],
+    marks: &[f64],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting failed: {x}");
+    root.fill(&WHITE).map_err(e)?;
+    let mut pts: Vec<(f64, f64, f64)> = rows.iter().map(|(v, a, f)| (v[0], a * 1e6, *f)).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (x0, x1) = (
+        pts.first().map(|p| p.0).unwrap_or(0.0),
+        pts.last().map(|p| p.0).unwrap_or(1.0),
+    );
+    let (x0, x1) = if x1 > x0 {
+        (x0, x1)
+    } else {
+        (x0 - 1.0, x0 + 1.0)
+    };
+    let panels = root.split_evenly((2, 1));
+    for (k, panel) in panels.iter().enumerate() {
+        let (label, idx) = if k == 0 {
+            ("DTE amplitude [um]", 1)
+        } else {
+            ("dynamic factor [-]", 2)
+        };
+        let val = |p: &(f64, f64, f64)| if idx == 1 { p.1 } else { p.2 };
+        let y_max = pts.iter().map(val).fold(0.0, f64::max) * 1.15 + 1e-12;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                if k == 0 {
+                    format!("Sweep over {name}")
+                } else {
+                    String::new()
+                },
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, 0.0..y_max)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc(name)
+            .y_desc(label)
+            .draw()
+            .map_err(e)?;
+        for &m in marks.iter().filter(|m| **m >= x0 && **m <= x1) {
+            chart
+                .draw_series(LineSeries::new(
+                    [(m, 0.0), (m, y_max)],
+                    RED.mix(0.6).stroke_width(1),
+                ))
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                pts.iter().map(|p| (p.0, val(p))),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(e)?;
+        chart
+            .draw_series(
+                pts.iter()
+                    .map(|p| Circle::new((p.0, val(p)), 3, BLUE.filled())),
+            )
+            .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `results.png` and `results.svg` of a one-parameter sweep: DTE amplitude
+/// and dynamic factor against the parameter, with vertical lines at `marks`
+/// (for a speed sweep: where the mesh frequency meets a linear natural frequency).
+pub fn sweep_plot(
+    dir: &Path,
+    name: &str,
+    rows: &[(Vec<f64>, f64, f64)],
+    marks: &[f64],
+) -> Result<()> {
+    let (w, h) = (960u32, 720u32);
+    let png = dir.join("results.partial.png");
+    {
+        let root = BitMapBackend::new(&png, (w, h)).into_drawing_area();
+        draw_sweep(&root, name, rows, marks)?;
+    }
+    std::fs::rename(&png, dir.join("results.png"))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        draw_sweep(&root, name, rows, marks)?;
+    }
+    write_atomic(&dir.join("results.svg"), svg.as_bytes())?;
+    Ok(())
+}

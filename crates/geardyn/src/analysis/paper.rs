@@ -135,6 +135,8 @@ struct Samples {
     n: usize,
     count: u64,
     data: Vec<[f64; 4]>,
+    /// Per sample: DTE (m), mesh force (N), separated (0/1).
+    mesh: Vec<[f64; 3]>,
 }
 
 impl RecordSink for Samples {
@@ -143,6 +145,12 @@ impl RecordSink for Samples {
         self.count += 1;
         if k >= self.first && self.data.len() < self.n {
             self.data.push(CHANNELS.map(|(_, i)| r.u[i]));
+            let sep = if r.mesh.contact == crate::model::Contact::Separated {
+                1.0
+            } else {
+                0.0
+            };
+            self.mesh.push([r.mesh.dte, r.mesh.force, sep]);
         }
         Ok(())
     }
@@ -197,6 +205,16 @@ pub struct Analysed {
     pub spectra: Vec<Spectrum>,
     /// Integration statistics.
     pub stats: Stats,
+    /// RMS of the dynamic transmission error about its mean over the window (m).
+    pub dte_rms: f64,
+    /// Largest mesh force magnitude over the window (N).
+    pub max_mesh_force: f64,
+    /// Dynamic factor: the largest mesh force over the nominal T_p / r_bp (-).
+    pub dynamic_factor: f64,
+    /// Share of the samples in which the teeth are separated (-).
+    pub contact_loss_fraction: f64,
+    /// Half the peak-to-peak dynamic transmission error over the window (m).
+    pub dte_amplitude: f64,
 }
 
 /// Runs `model` as `run` says and takes the spectra of the four translations;
@@ -230,6 +248,7 @@ pub fn run_and_analyse(
         n,
         count: 0,
         data: Vec::with_capacity(n),
+        mesh: Vec::with_capacity(n),
     };
     let stats = simulate(model, &settings, &run.initial, &mut sink)?;
     if sink.data.len() != n {
@@ -261,10 +280,30 @@ pub fn run_and_analyse(
         };
         spectra.push(spec);
     }
+    let nf = sink.mesh.len() as f64;
+    let mean = sink.mesh.iter().map(|m| m[0]).sum::<f64>() / nf;
+    let dte_rms = (sink.mesh.iter().map(|m| (m[0] - mean).powi(2)).sum::<f64>() / nf).sqrt();
+    let max_mesh_force = sink.mesh.iter().map(|m| m[1].abs()).fold(0.0, f64::max);
+    let nominal = model.params.drive_torque.abs() / model.base_radii()[0];
     Ok(Analysed {
         peaks,
         spectra,
         stats,
+        dte_rms,
+        max_mesh_force,
+        dynamic_factor: if nominal > 0.0 {
+            max_mesh_force / nominal
+        } else {
+            f64::NAN
+        },
+        contact_loss_fraction: sink.mesh.iter().map(|m| m[2]).sum::<f64>() / nf,
+        dte_amplitude: 0.5
+            * (sink
+                .mesh
+                .iter()
+                .map(|m| m[0])
+                .fold(f64::NEG_INFINITY, f64::max)
+                - sink.mesh.iter().map(|m| m[0]).fold(f64::INFINITY, f64::min)),
     })
 }
 

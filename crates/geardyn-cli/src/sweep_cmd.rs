@@ -1,0 +1,659 @@
+//! `geardyn sweep`: parameter sweeps on all cores here, or as Slurm job arrays
+//! on a cluster (`plan`, `run-case`, `collect`), with one folder as the only
+//! shared state.
+
+use crate::config::{self, input_error, Config, Loaded};
+use crate::doe_cmd::{fnv1a, set_key, AnalysisConfig};
+use crate::stiffness_cmd::write_atomic;
+use anyhow::{anyhow, Context, Result};
+use geardyn::analysis::doe::{full_factorial, run_parallel, Case, Factor};
+use geardyn::analysis::paper::{natural_frequencies, run_and_analyse, SpectralRun, CHANNELS};
+use geardyn::analysis::spectrum::Window;
+use geardyn::model::ste::SplitMix64;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A sweep file.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepConfig {
+    /// The simulation config every case starts from (relative to this file).
+    pub base: PathBuf,
+    /// Keys of the base config set for every case.
+    #[serde(default)]
+    pub overrides: std::collections::BTreeMap<String, f64>,
+    /// The swept parameters.
+    pub parameters: Vec<ParameterConfig>,
+    /// Random samples instead of a grid.
+    pub sampling: Option<Sampling>,
+    /// Spectrum settings.
+    #[serde(default)]
+    pub analysis: AnalysisConfig,
+}
+
+/// `[[parameters]]`: the keys it sets and its values (exactly one of `values`, `linear`, `log`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParameterConfig {
+    /// Name in the tables.
+    pub name: String,
+    /// Config keys set to the value.
+    pub keys: Vec<String>,
+    /// A list of values.
+    pub values: Option<Vec<f64>>,
+    /// `count` values from `from` to `to`, evenly spaced.
+    pub linear: Option<Range>,
+    /// `count` values from `from` to `to`, evenly spaced in the logarithm.
+    pub log: Option<Range>,
+}
+
+/// A range.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    /// First value.
+    pub from: f64,
+    /// Last value.
+    pub to: f64,
+    /// Number of values (for random sampling: ignored, the range bounds the draw).
+    #[serde(default = "two")]
+    pub count: usize,
+}
+
+fn two() -> usize {
+    2
+}
+
+/// `[sampling]`: `samples` random cases, each parameter drawn uniformly in its
+/// range (log-uniformly for `log`), from `seed`.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampling {
+    /// Number of cases.
+    pub samples: usize,
+    /// Seed of the generator (SplitMix64): the same seed gives the same cases.
+    pub seed: u64,
+}
+
+/// Everything a task needs, written by `plan` into the sweep folder.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+pub struct Plan {
+    /// Fingerprint of the design.
+    pub design: String,
+    /// Parameter names.
+    pub names: Vec<String>,
+    /// Keys per parameter.
+    pub keys: Vec<Vec<String>>,
+    /// Parameter values per case.
+    pub cases: Vec<Vec<f64>>,
+    /// The base config with the overrides applied (TOML text).
+    pub base_toml: String,
+    /// Where the base config came from (relative paths in it are taken from there).
+    pub base_path: PathBuf,
+    /// Spectrum settings.
+    pub analysis: AnalysisConfig,
+    /// Cases per task.
+    pub chunk: usize,
+}
+
+fn values_of(p: &ParameterConfig, path: &Path) -> Result<Vec<f64>> {
+    let bad = |why: String| input_error(path, format!("parameter `{}`: {why}", p.name));
+    let given = [p.values.is_some(), p.linear.is_some(), p.log.is_some()]
+        .iter()
+        .filter(|b| **b)
+        .count();
+    if given != 1 {
+        return Err(bad("give exactly one of `values`, `linear`, `log`".into()));
+    }
+    let v: Vec<f64> = if let Some(v) = &p.values {
+        v.clone()
+    } else {
+        let (r, log) = match (p.linear, p.log) {
+            (Some(r), _) => (r, false),
+            (_, Some(r)) => (r, true),
+            _ => unreachable!("checked above"),
+        };
+        if r.count < 2 || r.count > 1_000_000 || !r.from.is_finite() || !r.to.is_finite() {
+            return Err(bad(format!(
+                "range {} to {} with {} values: need finite ends and 2 to 1000000 values",
+                r.from, r.to, r.count
+            )));
+        }
+        if log && (r.from <= 0.0 || r.to <= 0.0) {
+            return Err(bad("a log range needs positive ends".into()));
+        }
+        (0..r.count)
+            .map(|i| {
+                let f = i as f64 / (r.count - 1) as f64;
+                if log {
+                    (r.from.ln() + f * (r.to.ln() - r.from.ln())).exp()
+                } else {
+                    r.from + f * (r.to - r.from)
+                }
+            })
+            .collect()
+    };
+    if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
+        return Err(bad("needs at least one finite value".into()));
+    }
+    Ok(v)
+}
+
+/// Reads a sweep file and lays out its cases (and checks every case config).
+pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        anyhow::Error::new(config::InputError(format!(
+            "cannot read {}: {e}",
+            path.display()
+        )))
+    })?;
+    let sw: SweepConfig = toml::from_str(&text)
+        .map_err(|e| input_error(path, config::explain_toml_error(&text, &e)))?;
+    if sw.parameters.is_empty() {
+        return Err(input_error(
+            path,
+            "`parameters`: at least one parameter is needed",
+        ));
+    }
+    if chunk == 0 {
+        return Err(input_error(path, "--chunk must be at least 1"));
+    }
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(&sw.base);
+    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
+        anyhow::Error::new(config::InputError(format!(
+            "cannot read the base config {}: {e}",
+            base_path.display()
+        )))
+    })?;
+    let mut base: toml::Value =
+        toml::from_str(&base_text).map_err(|e| input_error(&base_path, e))?;
+    for (k, v) in &sw.overrides {
+        set_key(&mut base, k, *v).map_err(|e| input_error(path, format!("overrides: {e}")))?;
+    }
+    let values: Vec<Vec<f64>> = sw
+        .parameters
+        .iter()
+        .map(|p| values_of(p, path))
+        .collect::<Result<_>>()?;
+    let cases: Vec<Vec<f64>> = match sw.sampling {
+        None => {
+            let factors: Vec<Factor> = sw
+                .parameters
+                .iter()
+                .zip(&values)
+                .map(|(p, v)| Factor {
+                    name: p.name.clone(),
+                    levels: v.clone(),
+                })
+                .collect();
+            full_factorial(&factors)
+                .iter()
+                .map(|c| c.levels.iter().zip(&values).map(|(&l, v)| v[l]).collect())
+                .collect()
+        }
+        Some(s) => {
+            if s.samples == 0 || s.samples > 10_000_000 {
+                return Err(input_error(
+                    path,
+                    format!("`sampling.samples` = {}: allowed 1 to 10000000", s.samples),
+                ));
+            }
+            let mut rng = SplitMix64::new(s.seed);
+            (0..s.samples)
+                .map(|_| {
+                    sw.parameters
+                        .iter()
+                        .zip(&values)
+                        .map(|(p, v)| {
+                            let (lo, hi) = (
+                                v.iter().cloned().fold(f64::INFINITY, f64::min),
+                                v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+                            );
+                            let u = rng.uniform();
+                            if p.log.is_some() {
+                                (lo.ln() + u * (hi.ln() - lo.ln())).exp()
+                            } else {
+                                lo + u * (hi - lo)
+                            }
+                        })
+                        .collect()
+                })
+                .collect()
+        }
+    };
+    let keys: Vec<Vec<String>> = sw.parameters.iter().map(|p| p.keys.clone()).collect();
+    let base_toml = toml::to_string(&base).context("cannot write the base config")?;
+    // Check every case before anything runs.
+    for (i, c) in cases.iter().enumerate() {
+        case_loaded(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+    }
+    Ok(Plan {
+        design: fnv1a(&[&text, &base_text, &chunk.to_string()]),
+        names: sw.parameters.iter().map(|p| p.name.clone()).collect(),
+        keys,
+        cases,
+        base_toml,
+        base_path,
+        analysis: sw.analysis,
+        chunk,
+    })
+}
+
+fn case_loaded(
+    base_toml: &str,
+    base_path: &Path,
+    keys: &[Vec<String>],
+    values: &[f64],
+) -> Result<Loaded> {
+    let mut v: toml::Value = toml::from_str(base_toml)?;
+    for (ks, x) in keys.iter().zip(values) {
+        for k in ks {
+            set_key(&mut v, k, *x).map_err(|e| input_error(base_path, e))?;
+        }
+    }
+    let config: Config = v
+        .try_into()
+        .map_err(|e: toml::de::Error| input_error(base_path, e.to_string()))?;
+    Ok(Loaded {
+        config,
+        path: base_path.to_path_buf(),
+    })
+}
+
+fn case_file(dir: &Path, i: usize) -> PathBuf {
+    dir.join("cases").join(format!("case_{i:06}.json"))
+}
+
+fn is_finished(dir: &Path, plan: &Plan, i: usize) -> bool {
+    let Ok(text) = std::fs::read_to_string(case_file(dir, i)) else {
+        return false;
+    };
+    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+        return false;
+    };
+    v["status"] == "ok" && v["design"] == plan.design.as_str()
+}
+
+/// Runs case `i` of the plan and writes its file atomically.
+fn run_one<'a>(
+    dir: &'a Path,
+    plan: &'a Plan,
+) -> impl Fn(&Case) -> std::result::Result<(), String> + Sync + 'a {
+    move |c: &Case| {
+        let i = c.index;
+        let values = &plan.cases[i];
+        let outcome = (|| -> Result<Value> {
+            let loaded = case_loaded(&plan.base_toml, &plan.base_path, &plan.keys, values)?;
+            let sim = loaded.simulation()?;
+            let window = match plan.analysis.window.as_str() {
+                "hann" => Window::Hann,
+                "flat_top" => Window::FlatTop,
+                _ => Window::Rectangular,
+            };
+            let run = SpectralRun {
+                dt: sim.settings.dt,
+                window_length: plan.analysis.window_s,
+                skip: plan.analysis.skip_s,
+                sample_interval: plan.analysis.sample_interval_s,
+                window,
+                initial: sim.initial,
+                adaptive: sim.settings.adaptive,
+            };
+            let a = run_and_analyse(&sim.model, &run, [0.0; 4])?;
+            Ok(json!({
+                "amplitude_m": a.peaks.map(|p| p.amplitude),
+                "frequency_rad_s": a.peaks.map(|p| p.frequency),
+                "dte_rms_m": a.dte_rms,
+                "dte_amplitude_m": a.dte_amplitude,
+                "max_mesh_force_n": a.max_mesh_force,
+                "dynamic_factor": a.dynamic_factor,
+                "contact_loss_fraction": a.contact_loss_fraction,
+                "steps": a.stats.steps,
+                "wall_time_s": a.stats.wall_time_s,
+            }))
+        })();
+        let mut v = json!({ "case": i, "design": plan.design, "values": values });
+        match outcome {
+            Ok(r) => {
+                v["status"] = "ok".into();
+                v["result"] = r;
+            }
+            Err(e) => {
+                v["status"] = "failed".into();
+                v["error"] = format!("{e:#}").into();
+            }
+        }
+        write_atomic(&case_file(dir, i), v.to_string().as_bytes()).map_err(|e| e.to_string())
+    }
+}
+
+fn write_plan(dir: &Path, plan: &Plan) -> Result<()> {
+    std::fs::create_dir_all(dir.join("cases"))
+        .with_context(|| format!("cannot create {}", dir.display()))?;
+    write_atomic(
+        &dir.join("plan.json"),
+        serde_json::to_string(plan)?.as_bytes(),
+    )?;
+    let mut list = format!("case,{}\n", plan.names.join(","));
+    for (i, c) in plan.cases.iter().enumerate() {
+        let _ = writeln!(
+            list,
+            "{i},{}",
+            c.iter()
+                .map(|x| format!("{x}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
+    write_atomic(&dir.join("cases.csv"), list.as_bytes())
+}
+
+fn read_plan(dir: &Path) -> Result<Plan> {
+    let p = dir.join("plan.json");
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        anyhow::Error::new(config::InputError(format!(
+            "cannot read {} (run `geardyn sweep plan` first): {e}",
+            p.display()
+        )))
+    })?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+/// Number of array tasks of a plan.
+pub fn tasks(plan: &Plan) -> usize {
+    plan.cases.len().div_ceil(plan.chunk)
+}
+
+/// Options of the sbatch script.
+#[derive(Debug, Clone)]
+pub struct SlurmOptions {
+    /// At most this many tasks at once (`%M`).
+    pub max_parallel: usize,
+    /// `--time`.
+    pub time: String,
+    /// `--mem` (MB).
+    pub mem_mb: u64,
+    /// `--cpus-per-task`.
+    pub cpus: usize,
+    /// `--partition`, if any.
+    pub partition: Option<String>,
+    /// The geardyn binary the tasks call.
+    pub geardyn: String,
+}
+
+fn sbatch(dir: &Path, plan: &Plan, o: &SlurmOptions, array: &str) -> String {
+    let abs = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    let mut s = String::from("#!/bin/bash\n");
+    let _ = writeln!(s, "#SBATCH --job-name=geardyn-sweep");
+    let _ = writeln!(s, "#SBATCH --array={array}%{}", o.max_parallel.max(1));
+    let _ = writeln!(s, "#SBATCH --cpus-per-task={}", o.cpus.max(1));
+    let _ = writeln!(s, "#SBATCH --time={}", o.time);
+    let _ = writeln!(s, "#SBATCH --mem={}", o.mem_mb);
+    let _ = writeln!(s, "#SBATCH --output={}/logs/task_%a.out", abs.display());
+    if let Some(p) = &o.partition {
+        let _ = writeln!(s, "#SBATCH --partition={p}");
+    }
+    let _ = writeln!(
+        s,
+        "# {} cases, {} per task, {} tasks; written by geardyn sweep",
+        plan.cases.len(),
+        plan.chunk,
+        tasks(plan)
+    );
+    let _ = writeln!(s, "set -euo pipefail");
+    let _ = writeln!(
+        s,
+        "\"{}\" sweep run-case \"{}\" --case \"$SLURM_ARRAY_TASK_ID\"",
+        o.geardyn,
+        abs.display()
+    );
+    s
+}
+
+/// `geardyn sweep plan`.
+pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions) -> Result<()> {
+    let p = make_plan(path, chunk)?;
+    write_plan(dir, &p)?;
+    std::fs::create_dir_all(dir.join("logs"))?;
+    let n = tasks(&p);
+    write_atomic(
+        &dir.join("job.sbatch"),
+        sbatch(dir, &p, o, &format!("0-{}", n - 1)).as_bytes(),
+    )?;
+    println!(
+        "{} cases in {n} tasks; submit with: sbatch {}/job.sbatch, then: geardyn sweep collect {0}",
+        p.cases.len(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// `geardyn sweep run-case`: the cases of array task `task`.
+pub fn run_case(dir: &Path, task: usize) -> Result<()> {
+    let p = read_plan(dir)?;
+    let n = tasks(&p);
+    if task >= n {
+        return Err(anyhow::Error::new(config::InputError(format!(
+            "--case {task}: the plan has tasks 0 to {}",
+            n - 1
+        ))));
+    }
+    let from = task * p.chunk;
+    let to = (from + p.chunk).min(p.cases.len());
+    let job = run_one(dir, &p);
+    for i in from..to {
+        if !is_finished(dir, &p, i) {
+            job(&Case {
+                index: i,
+                levels: vec![],
+            })
+            .map_err(|e| anyhow!(e))?;
+        }
+    }
+    Ok(())
+}
+
+/// `geardyn sweep` on this machine: plan, every case on `threads` threads, collect.
+pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: bool) -> Result<()> {
+    let p = make_plan(path, 1)?;
+    if resume {
+        if let Ok(old) = read_plan(dir) {
+            if old.design != p.design {
+                return Err(anyhow::Error::new(config::InputError(format!(
+                    "--resume: {} holds another sweep (the design changed)",
+                    dir.display()
+                ))));
+            }
+        }
+    }
+    write_plan(dir, &p)?;
+    let todo: Vec<Case> = (0..p.cases.len())
+        .filter(|&i| !(resume && is_finished(dir, &p, i)))
+        .map(|i| Case {
+            index: i,
+            levels: vec![],
+        })
+        .collect();
+    let reused = p.cases.len() - todo.len();
+    let bar = (!quiet).then(|| indicatif::ProgressBar::new(p.cases.len() as u64));
+    if let Some(b) = &bar {
+        b.set_position(reused as u64);
+    }
+    let clock = std::time::Instant::now();
+    let results = run_parallel(&todo, threads, run_one(dir, &p), |_, _| {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    for r in results {
+        r.map_err(|e| anyhow!("cannot write a case file: {e}"))?;
+    }
+    let wall = clock.elapsed().as_secs_f64();
+    println!(
+        "{} cases ({reused} reused, {} computed) in {wall:.2} s ({:.2} cases/s)",
+        p.cases.len(),
+        todo.len(),
+        todo.len() as f64 / wall.max(1e-9)
+    );
+    collect(dir, None)
+}
+
+/// `geardyn sweep collect`: the results table, missing and failed cases, and
+/// optionally an sbatch script for the tasks that still lack cases.
+pub fn collect(dir: &Path, resubmit: Option<&SlurmOptions>) -> Result<()> {
+    let p = read_plan(dir)?;
+    let mut table = format!("case,{}", p.names.join(","));
+    for (n, _) in CHANNELS {
+        let _ = write!(table, ",amp_{n}_um,freq_{n}_rad_s");
+    }
+    table.push_str(
+        ",dte_rms_um,dte_amplitude_um,max_mesh_force_n,dynamic_factor,contact_loss_fraction\n",
+    );
+    let (mut missing, mut failed) = (Vec::new(), Vec::new());
+    let mut rows = Vec::new();
+    for i in 0..p.cases.len() {
+        let v: Option<Value> = std::fs::read_to_string(case_file(dir, i))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        match v {
+            Some(v) if v["design"] == p.design.as_str() && v["status"] == "ok" => {
+                let r = &v["result"];
+                let f = |x: &Value| x.as_f64().unwrap_or(f64::NAN);
+                let _ = write!(
+                    table,
+                    "{i},{}",
+                    p.cases[i]
+                        .iter()
+                        .map(|x| format!("{x}"))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                );
+                for k in 0..4 {
+                    let _ = write!(
+                        table,
+                        ",{:.6},{:.2}",
+                        f(&r["amplitude_m"][k]) * 1e6,
+                        f(&r["frequency_rad_s"][k])
+                    );
+                }
+                let _ = writeln!(
+                    table,
+                    ",{:.6},{:.6},{:.3},{:.6},{:.6}",
+                    f(&r["dte_rms_m"]) * 1e6,
+                    f(&r["dte_amplitude_m"]) * 1e6,
+                    f(&r["max_mesh_force_n"]),
+                    f(&r["dynamic_factor"]),
+                    f(&r["contact_loss_fraction"])
+                );
+                rows.push((
+                    p.cases[i].clone(),
+                    f(&r["dte_amplitude_m"]),
+                    f(&r["dynamic_factor"]),
+                ));
+            }
+            Some(v) if v["design"] == p.design.as_str() => failed.push(format!(
+                "case {i}: {}",
+                v["error"].as_str().unwrap_or("failed")
+            )),
+            _ => missing.push(i),
+        }
+    }
+    write_atomic(&dir.join("results.csv"), table.as_bytes())?;
+    if p.names.len() == 1 && !rows.is_empty() {
+        let marks = speed_marks(&p);
+        crate::plot::sweep_plot(dir, &p.names[0], &rows, &marks)?;
+    }
+    println!(
+        "{} cases: {} done, {} failed, {} missing; wrote {}/results.csv",
+        p.cases.len(),
+        p.cases.len() - failed.len() - missing.len(),
+        failed.len(),
+        missing.len(),
+        dir.display()
+    );
+    for f in &failed {
+        println!("  failed {f}");
+    }
+    if !missing.is_empty() {
+        println!("  missing cases: {}", compact(&missing));
+    }
+    if let Some(o) = resubmit {
+        let mut t: Vec<usize> = missing.iter().map(|i| i / p.chunk).collect();
+        for f in &failed {
+            if let Some(i) = f
+                .strip_prefix("case ")
+                .and_then(|s| s.split(':').next())
+                .and_then(|s| s.parse::<usize>().ok())
+            {
+                t.push(i / p.chunk);
+            }
+        }
+        t.sort_unstable();
+        t.dedup();
+        if !t.is_empty() {
+            write_atomic(
+                &dir.join("job_missing.sbatch"),
+                sbatch(dir, &p, o, &compact(&t)).as_bytes(),
+            )?;
+            println!(
+                "  wrote {}/job_missing.sbatch for tasks {}",
+                dir.display(),
+                compact(&t)
+            );
+        }
+    }
+    if failed.is_empty() && missing.is_empty() {
+        Ok(())
+    } else {
+        Err(anyhow!(
+            "{} failed and {} missing case(s)",
+            failed.len(),
+            missing.len()
+        ))
+    }
+}
+
+/// Speeds at which the mesh frequency meets a linear natural frequency, when the
+/// swept parameter is the pinion speed.
+fn speed_marks(p: &Plan) -> Vec<f64> {
+    if !p.keys[0]
+        .iter()
+        .any(|k| k == "operating.pinion_speed_rad_s")
+    {
+        return Vec::new();
+    }
+    let Ok(loaded) = case_loaded(&p.base_toml, &p.base_path, &p.keys, &p.cases[0]) else {
+        return Vec::new();
+    };
+    let Ok(sim) = loaded.simulation() else {
+        return Vec::new();
+    };
+    let z = sim.model.params.pair.pinion.teeth as f64;
+    natural_frequencies(&sim.model)
+        .map(|w| w.iter().skip(1).map(|w| w / z).collect())
+        .unwrap_or_default()
+}
+
+/// "0-3,7,9-10".
+fn compact(v: &[usize]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        out.push(if j > i {
+            format!("{}-{}", v[i], v[j])
+        } else {
+            v[i].to_string()
+        });
+        i = j + 1;
+    }
+    out.join(",")
+}

@@ -1,0 +1,167 @@
+//! Sweeps: on this machine and as job-array tasks, with the same table; resume;
+//! missing cases and the resubmission script; seeded random sampling.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn geardyn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_geardyn"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn setup(name: &str, params: &str) -> (PathBuf, PathBuf) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(
+        root().join("examples/paper/sim1.toml"),
+        dir.join("sim1.toml"),
+    )
+    .unwrap();
+    let text = format!(
+        r#"
+base = "sim1.toml"
+[overrides]
+"integrator.dt_s" = 1.0e-7
+{params}
+[analysis]
+window_s = 0.01
+"#
+    );
+    std::fs::write(dir.join("sweep.toml"), text).unwrap();
+    (dir.clone(), dir.join("sweep.toml"))
+}
+
+const SPEEDS: &str = r#"
+[[parameters]]
+name = "speed"
+keys = ["operating.pinion_speed_rad_s"]
+linear = { from = 300.0, to = 900.0, count = 3 }
+"#;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn local_and_job_array_runs_give_the_same_table() {
+    let (dir, cfg) = setup("sweep_same", SPEEDS);
+    let local = dir.join("local");
+    let o = geardyn(&["sweep", s(&cfg), "--out", s(&local), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = std::fs::read_to_string(local.join("results.csv")).unwrap();
+    assert_eq!(table.lines().count(), 4);
+    assert!(table.starts_with("case,speed,amp_y_p_um,freq_y_p_rad_s"));
+    assert!(table.lines().next().unwrap().ends_with(
+        "dte_rms_um,dte_amplitude_um,max_mesh_force_n,dynamic_factor,contact_loss_fraction"
+    ));
+    for f in ["results.png", "results.svg", "cases.csv", "plan.json"] {
+        assert!(local.join(f).exists(), "{f}");
+    }
+    // The same sweep as a job array of 2 tasks (2 cases, then 1), each task run as Slurm would.
+    let array = dir.join("array");
+    let o = geardyn(&[
+        "sweep",
+        "plan",
+        s(&cfg),
+        "--out",
+        s(&array),
+        "--chunk",
+        "2",
+        "--max-parallel",
+        "4",
+        "--time",
+        "00:10:00",
+        "--mem-mb",
+        "500",
+        "--partition",
+        "short",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let job = std::fs::read_to_string(array.join("job.sbatch")).unwrap();
+    for line in [
+        "#SBATCH --array=0-1%4",
+        "#SBATCH --time=00:10:00",
+        "#SBATCH --mem=500",
+        "#SBATCH --partition=short",
+        "sweep run-case",
+        "--case \"$SLURM_ARRAY_TASK_ID\"",
+    ] {
+        assert!(job.contains(line), "{line} not in\n{job}");
+    }
+    for task in ["0", "1"] {
+        let o = geardyn(&["sweep", "run-case", s(&array), "--case", task]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(
+        geardyn(&["sweep", "run-case", s(&array), "--case", "2"])
+            .status
+            .code(),
+        Some(2)
+    );
+    let o = geardyn(&["sweep", "collect", s(&array)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(array.join("results.csv")).unwrap(),
+        table
+    );
+
+    // A lost case: collect lists it and writes a script for its task only.
+    std::fs::remove_file(array.join("cases/case_000002.json")).unwrap();
+    let o = geardyn(&["sweep", "collect", s(&array), "--resubmit"]);
+    assert_eq!(o.status.code(), Some(1));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("missing cases: 2"), "{out}");
+    let again = std::fs::read_to_string(array.join("job_missing.sbatch")).unwrap();
+    assert!(again.contains("#SBATCH --array=1%32"), "{again}");
+
+    // Resume on this machine recomputes only what is missing.
+    std::fs::remove_file(local.join("cases/case_000001.json")).unwrap();
+    let o = geardyn(&["sweep", s(&cfg), "--out", s(&local), "--quiet", "--resume"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("(2 reused, 1 computed)"));
+    assert_eq!(
+        std::fs::read_to_string(local.join("results.csv")).unwrap(),
+        table
+    );
+}
+
+#[test]
+fn random_sampling_is_seeded() {
+    let params = |seed: u64| {
+        format!(
+            r#"{SPEEDS}
+[[parameters]]
+name = "unbalance"
+keys = ["unbalance.pinion.moment_kg_m"]
+log = {{ from = 1.0e-5, to = 1.0e-3 }}
+[sampling]
+samples = 4
+seed = {seed}
+"#
+        )
+    };
+    let plan = |name: &str, seed: u64| {
+        let (dir, cfg) = setup(name, &params(seed));
+        let o = geardyn(&["sweep", "plan", s(&cfg), "--out", s(&dir.join("p"))]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(dir.join("p/cases.csv")).unwrap()
+    };
+    let (a, b, c) = (plan("rs1", 7), plan("rs2", 7), plan("rs3", 8));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_eq!(a.lines().count(), 5);
+    for l in a.lines().skip(1) {
+        let v: Vec<f64> = l.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        assert!(
+            (300.0..=900.0).contains(&v[0]) && (1e-5..=1e-3).contains(&v[1]),
+            "{l}"
+        );
+    }
+}
