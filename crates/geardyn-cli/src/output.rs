@@ -186,3 +186,25 @@ impl RecordSink for FileSink {
         }
     }
 }
+
+/// Writes named float64 columns as an NPZ archive (one `.npy` per column), atomically.
+pub fn write_npz(path: &Path, columns: &[(String, Vec<f64>)]) -> Result<()> {
+    let tmp = path.with_extension("partial");
+    {
+        let out = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+        let mut zip = zip::ZipWriter::new(out);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored)
+            .large_file(true);
+        for (name, data) in columns {
+            zip.start_file(format!("{name}.npy"), opts)?;
+            zip.write_all(&npy_header(data.len() as u64))?;
+            for x in data {
+                zip.write_all(&x.to_le_bytes())?;
+            }
+        }
+        zip.finish()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}

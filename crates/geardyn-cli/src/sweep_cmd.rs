@@ -564,12 +564,28 @@ pub fn collect(dir: &Path, resubmit: Option<&SlurmOptions>) -> Result<()> {
         }
     }
     write_atomic(&dir.join("results.csv"), table.as_bytes())?;
+    // The same table as NPZ, one float64 array per column, for large sweeps.
+    let header: Vec<String> = table
+        .lines()
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(|h| h.replace(['[', ']', ' ', '/'], "_"))
+        .collect();
+    let mut cols: Vec<(String, Vec<f64>)> =
+        header.iter().map(|h| (h.clone(), Vec::new())).collect();
+    for line in table.lines().skip(1) {
+        for (c, x) in cols.iter_mut().zip(line.split(',')) {
+            c.1.push(x.parse().unwrap_or(f64::NAN));
+        }
+    }
+    crate::output::write_npz(&dir.join("results.npz"), &cols)?;
     if p.names.len() == 1 && !rows.is_empty() {
         let marks = speed_marks(&p);
         crate::plot::sweep_plot(dir, &p.names[0], &rows, &marks)?;
     }
     println!(
-        "{} cases: {} done, {} failed, {} missing; wrote {}/results.csv",
+        "{} cases: {} done, {} failed, {} missing; wrote {}/results.csv and results.npz",
         p.cases.len(),
         p.cases.len() - failed.len() - missing.len(),
         failed.len(),

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn geardyn(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_geardyn")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_geardyn"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 #[test]
@@ -38,14 +41,45 @@ window_s = 0.01
     .unwrap();
     let cfg = dir.join("sweep.toml");
     let (local, array) = (dir.join("local"), dir.join("array"));
-    let o = geardyn(&["sweep", cfg.to_str().unwrap(), "--out", local.to_str().unwrap(), "--quiet"]);
+    let o = geardyn(&[
+        "sweep",
+        cfg.to_str().unwrap(),
+        "--out",
+        local.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = geardyn(&["sweep", "plan", cfg.to_str().unwrap(), "--out", array.to_str().unwrap(), "--chunk", "3", "--max-parallel", "2", "--time", "00:05:00", "--mem-mb", "200"]);
+    let o = geardyn(&[
+        "sweep",
+        "plan",
+        cfg.to_str().unwrap(),
+        "--out",
+        array.to_str().unwrap(),
+        "--chunk",
+        "3",
+        "--max-parallel",
+        "2",
+        "--time",
+        "00:05:00",
+        "--mem-mb",
+        "200",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let job = array.join("job.sbatch");
-    assert!(std::fs::read_to_string(&job).unwrap().contains("#SBATCH --array=0-3%2"));
-    let o = Command::new("sbatch").arg("--wait").arg(&job).output().expect("sbatch runs");
-    assert!(o.status.success(), "sbatch: {} {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read_to_string(&job)
+        .unwrap()
+        .contains("#SBATCH --array=0-3%2"));
+    let o = Command::new("sbatch")
+        .arg("--wait")
+        .arg(&job)
+        .output()
+        .expect("sbatch runs");
+    assert!(
+        o.status.success(),
+        "sbatch: {} {}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     let o = geardyn(&["sweep", "collect", array.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
     let a = std::fs::read_to_string(local.join("results.csv")).unwrap();

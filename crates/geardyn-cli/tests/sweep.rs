@@ -165,3 +165,104 @@ seed = {seed}
         );
     }
 }
+
+#[test]
+fn a_killed_sweep_resumes_without_recomputing_or_losing_cases() {
+    let params = r#"
+[[parameters]]
+name = "speed"
+keys = ["operating.pinion_speed_rad_s"]
+linear = { from = 300.0, to = 1000.0, count = 8 }
+"#;
+    let (dir, cfg) = setup("sweep_kill", params);
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("window_s = 0.01", "window_s = 0.1");
+    std::fs::write(&cfg, text).unwrap();
+    let full = dir.join("full");
+    let o = geardyn(&[
+        "sweep",
+        s(&cfg),
+        "--out",
+        s(&full),
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let expected = std::fs::read_to_string(full.join("results.csv")).unwrap();
+    // The NPZ holds the same numbers.
+    let mut zip =
+        zip::ZipArchive::new(std::fs::File::open(full.join("results.npz")).unwrap()).unwrap();
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut zip.by_name("speed.npy").unwrap(), &mut bytes).unwrap();
+    assert_eq!(bytes.len(), 128 + 8 * 8);
+
+    let part = dir.join("part");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_geardyn"))
+        .args([
+            "sweep",
+            s(&cfg),
+            "--out",
+            s(&part),
+            "--quiet",
+            "--threads",
+            "1",
+        ])
+        .spawn()
+        .unwrap();
+    let count = |d: &Path| {
+        std::fs::read_dir(d.join("cases"))
+            .map(|r| {
+                r.filter_map(|e| e.ok())
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let start = std::time::Instant::now();
+    while count(&part) < 2 {
+        assert!(start.elapsed().as_secs() < 120, "no case finished");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let done = count(&part);
+    assert!(done < 8, "finished before the kill");
+    let before: Vec<(PathBuf, String)> = std::fs::read_dir(part.join("cases"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|p| {
+            let t = std::fs::read_to_string(&p).unwrap();
+            serde_json::from_str::<serde_json::Value>(&t).expect("whole file");
+            (p, t)
+        })
+        .collect();
+    let o = geardyn(&[
+        "sweep",
+        s(&cfg),
+        "--out",
+        s(&part),
+        "--quiet",
+        "--threads",
+        "1",
+        "--resume",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout)
+        .contains(&format!("({done} reused, {} computed)", 8 - done)));
+    for (p, t) in &before {
+        assert_eq!(
+            &std::fs::read_to_string(p).unwrap(),
+            t,
+            "{} was recomputed",
+            p.display()
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(part.join("results.csv")).unwrap(),
+        expected
+    );
+}
