@@ -109,6 +109,41 @@ pub fn set_key(root: &mut toml::Value, key: &str, value: f64) -> std::result::Re
     Err(format!("`{key}`: empty key"))
 }
 
+/// Reads the base config that `path` names (relative to it) and applies the
+/// overrides: (its path, its text, the parsed and overridden config).
+pub fn load_base(
+    path: &Path,
+    base: &Path,
+    overrides: &std::collections::BTreeMap<String, f64>,
+) -> Result<(PathBuf, String, toml::Value)> {
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
+        anyhow::Error::new(config::InputError(format!(
+            "cannot read the base config {}: {e}",
+            base_path.display()
+        )))
+    })?;
+    let mut value: toml::Value =
+        toml::from_str(&base_text).map_err(|e| input_error(&base_path, e))?;
+    for (k, v) in overrides {
+        set_key(&mut value, k, *v).map_err(|e| input_error(path, format!("overrides: {e}")))?;
+    }
+    Ok((base_path, base_text, value))
+}
+
+/// The window function named in `[analysis] window`.
+pub fn parse_window(path: &Path, name: &str) -> Result<Window> {
+    match name {
+        "rectangular" => Ok(Window::Rectangular),
+        "hann" => Ok(Window::Hann),
+        "flat_top" => Ok(Window::FlatTop),
+        other => Err(input_error(
+            path,
+            format!("`analysis.window` = {other:?}: allowed rectangular, hann, flat_top"),
+        )),
+    }
+}
+
 /// The config of one case.
 fn case_config(
     base: &toml::Value,
@@ -187,18 +222,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             ));
         }
     }
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(&doe.base);
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read the base config {}: {e}",
-            base_path.display()
-        )))
-    })?;
-    let mut base: toml::Value =
-        toml::from_str(&base_text).map_err(|e| input_error(&base_path, e))?;
-    for (k, v) in &doe.overrides {
-        set_key(&mut base, k, *v).map_err(|e| input_error(path, format!("overrides: {e}")))?;
-    }
+    let (base_path, base_text, base) = load_base(path, &doe.base, &doe.overrides)?;
     let factors: Vec<Factor> = doe
         .factors
         .iter()
@@ -208,17 +232,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         })
         .collect();
     let cases = full_factorial(&factors);
-    let window = match doe.analysis.window.as_str() {
-        "rectangular" => Window::Rectangular,
-        "hann" => Window::Hann,
-        "flat_top" => Window::FlatTop,
-        other => {
-            return Err(input_error(
-                path,
-                format!("`analysis.window` = {other:?}: allowed rectangular, hann, flat_top"),
-            ))
-        }
-    };
+    let window = parse_window(path, &doe.analysis.window)?;
     // Build and check every case before running any.
     let mut sims = Vec::new();
     for c in &cases {

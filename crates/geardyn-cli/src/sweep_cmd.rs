@@ -3,12 +3,11 @@
 //! shared state.
 
 use crate::config::{self, input_error, Config, Loaded};
-use crate::doe_cmd::{fnv1a, set_key, AnalysisConfig};
+use crate::doe_cmd::{fnv1a, load_base, parse_window, set_key, AnalysisConfig};
 use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{full_factorial, run_parallel, Case, Factor};
 use geardyn::analysis::paper::{natural_frequencies, run_and_analyse, SpectralRun, CHANNELS};
-use geardyn::analysis::spectrum::Window;
 use geardyn::model::ste::SplitMix64;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -160,18 +159,8 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     if chunk == 0 {
         return Err(input_error(path, "--chunk must be at least 1"));
     }
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(&sw.base);
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read the base config {}: {e}",
-            base_path.display()
-        )))
-    })?;
-    let mut base: toml::Value =
-        toml::from_str(&base_text).map_err(|e| input_error(&base_path, e))?;
-    for (k, v) in &sw.overrides {
-        set_key(&mut base, k, *v).map_err(|e| input_error(path, format!("overrides: {e}")))?;
-    }
+    let (base_path, base_text, base) = load_base(path, &sw.base, &sw.overrides)?;
+    parse_window(path, &sw.analysis.window)?;
     let values: Vec<Vec<f64>> = sw
         .parameters
         .iter()
@@ -287,11 +276,7 @@ fn run_one<'a>(
         let outcome = (|| -> Result<Value> {
             let loaded = case_loaded(&plan.base_toml, &plan.base_path, &plan.keys, values)?;
             let sim = loaded.simulation()?;
-            let window = match plan.analysis.window.as_str() {
-                "hann" => Window::Hann,
-                "flat_top" => Window::FlatTop,
-                _ => Window::Rectangular,
-            };
+            let window = parse_window(&plan.base_path, &plan.analysis.window)?;
             let run = SpectralRun {
                 dt: sim.settings.dt,
                 window_length: plan.analysis.window_s,
