@@ -451,9 +451,13 @@ impl GearPairModel {
             let s = &p.supports[i];
             let m = self.mass[i];
             let me = self.me[i];
-            let th = p.speeds[i] * t + u[o + 2] + p.unbalance[i].phase;
             let w = p.speeds[i] + v[o + 2];
-            let (sth, cth) = th.sin_cos();
+            // Without unbalance every term these multiply vanishes: skip the trigonometry.
+            let (sth, cth) = if me != 0.0 {
+                (p.speeds[i] * t + u[o + 2] + p.unbalance[i].phase).sin_cos()
+            } else {
+                (0.0, 0.0)
+            };
             let torque = if i == 0 {
                 p.drive_torque
             } else {
