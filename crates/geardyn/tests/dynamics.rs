@@ -45,15 +45,20 @@ fn static_deflections_match_a_hand_calculation() {
         let k = p.supports[0].kx;
         let [mp, mg] = m.masses();
         let g = 9.81;
-        // Hand calculation along the nominal line of action (psi = 20 deg).
-        let (s, c) = 20f64.to_radians().sin_cos();
-        let hand = [
-            -f * s / k,
-            (-f * c - mp * g) / k,
-            0.0,
-            f * s / k,
-            (f * c - mg * g) / k,
-        ];
+        // Hand calculation: the mean mesh force along the line of action at angle psi,
+        // and gravity, on the support springs.
+        let hand_at = |psi: f64| {
+            let (s, c) = psi.sin_cos();
+            [
+                -f * s / k,
+                (-f * c - mp * g) / k,
+                0.0,
+                f * s / k,
+                (f * c - mg * g) / k,
+            ]
+        };
+        // Along the nominal line of action (psi = 20 deg).
+        let hand = hand_at(20f64.to_radians());
         for i in [0usize, 1, 3, 4] {
             let rel = (u[i] - hand[i]).abs() / hand[i].abs();
             // psi moves by about 6e-4 rad under load: a 0.2 % change of the split.
@@ -67,14 +72,7 @@ fn static_deflections_match_a_hand_calculation() {
         }
         // With psi of the deflected state the balance is exact.
         let ms = m.mesh_state(0.0, &u, &[0.0; 6], None);
-        let (s, c) = ms.psi.sin_cos();
-        let exact = [
-            -f * s / k,
-            (-f * c - mp * g) / k,
-            0.0,
-            f * s / k,
-            (f * c - mg * g) / k,
-        ];
+        let exact = hand_at(ms.psi);
         for i in [0usize, 1, 3, 4] {
             assert!(
                 (u[i] - exact[i]).abs() < 1e-9 * exact[i].abs(),

@@ -3,7 +3,7 @@
 //! iterations on the tangent at every step, streamed output and static
 //! equilibrium initial conditions.
 
-use crate::error::{Error, Result};
+use crate::error::{positive, Error, Result};
 use crate::linalg::solve_in_place;
 use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 use std::time::Instant;
@@ -172,14 +172,7 @@ impl Settings {
                 "duration/dt <= 1e12",
             ));
         }
-        if !(self.newton_tolerance.is_finite() && self.newton_tolerance > 0.0) {
-            return Err(Error::invalid(
-                "integrator.newton_tolerance_m",
-                self.newton_tolerance,
-                "must be > 0",
-                "finite values > 0",
-            ));
-        }
+        positive("integrator.newton_tolerance_m", self.newton_tolerance)?;
         if self.max_newton_iterations == 0 {
             return Err(Error::invalid(
                 "integrator.max_newton_iterations",
@@ -188,14 +181,7 @@ impl Settings {
                 ">= 1",
             ));
         }
-        if !(self.runaway_limit.is_finite() && self.runaway_limit > 0.0) {
-            return Err(Error::invalid(
-                "integrator.runaway_limit_m",
-                self.runaway_limit,
-                "must be > 0",
-                "finite values > 0",
-            ));
-        }
+        positive("integrator.runaway_limit_m", self.runaway_limit)?;
         self.method.validate()
     }
 }
