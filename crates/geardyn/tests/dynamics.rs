@@ -639,3 +639,119 @@ fn adaptive_stepping_converges_on_a_backlash_impact_case() {
     assert!(errors[1] < errors[0] && errors[2] < errors[1], "{errors:?}");
     assert!(errors[2] < 1e-2 * scale, "{errors:?} of {scale}");
 }
+
+/// Runs `m` with both kernels and returns the records and statistics of each.
+fn both_kernels(
+    m: &GearPairModel,
+    dt: f64,
+    duration: f64,
+) -> ((Vec<Record>, Stats), (Vec<Record>, Stats)) {
+    let s = Settings {
+        dt,
+        duration,
+        record_every: (duration / dt / 200.0).round().max(1.0) as u64,
+        ..Default::default()
+    };
+    let reference = Settings {
+        kernel: Kernel::Reference,
+        ..s
+    };
+    let ic = InitialCondition::StaticEquilibrium;
+    (
+        simulate_collect(m, &s, &ic).unwrap(),
+        simulate_collect(m, &reference, &ic).unwrap(),
+    )
+}
+
+#[test]
+fn the_specialised_kernel_follows_the_reference_stepper() {
+    let rect = |mut p: SystemParams| {
+        let mesh = p.stiffness.mesh;
+        p.stiffness = MeshStiffness::new(
+            mesh,
+            StiffnessShape::Rectangular {
+                high: 5.093e8,
+                low: 3.024e8,
+                contact_ratio: 1.67,
+            },
+        );
+        p
+    };
+    let mut cases: Vec<(String, GearPairModel, f64, f64, f64)> = Vec::new();
+    for law in [MeshLaw::Paper, MeshLaw::Exact] {
+        for sim in [1, 4, 6] {
+            // (name, model, dt, duration, least share of kernel steps)
+            cases.push((
+                format!("sim {sim} {law:?} dt 1e-9"),
+                model(paper_system(sim, law)),
+                1e-9,
+                3e-4,
+                0.99,
+            ));
+            cases.push((
+                format!("sim {sim} {law:?} dt 1e-7"),
+                model(paper_system(sim, law)),
+                1e-7,
+                2e-2,
+                0.9,
+            ));
+        }
+        cases.push((
+            format!("rectangular {law:?}"),
+            model(rect(paper_system(8, law))),
+            1e-8,
+            4e-3,
+            0.9,
+        ));
+        cases.push((format!("STE {law:?}"), smooth_forced(law), 1e-8, 4e-3, 0.9));
+        // Contact loss and coast-side impacts: the kernel hands those steps over.
+        cases.push((
+            format!("impacts {law:?}"),
+            impact_model(law),
+            1e-8,
+            4e-3,
+            0.5,
+        ));
+    }
+    for (name, m, dt, duration, share) in &cases {
+        let ((fast, sf), (refr, sr)) = both_kernels(m, *dt, duration * 1.0);
+        assert_eq!(sr.kernel_steps, 0, "{name}");
+        assert_eq!(sf.steps, sr.steps, "{name}");
+        assert!(
+            sf.kernel_steps as f64 >= share * sf.steps as f64,
+            "{name}: the kernel took {} of {} steps",
+            sf.kernel_steps,
+            sf.steps
+        );
+        assert_eq!(sf.contact_losses, sr.contact_losses, "{name}");
+        assert_eq!(sf.back_contacts, sr.back_contacts, "{name}");
+        assert_eq!(fast.len(), refr.len(), "{name}");
+        let rb = m.base_radii();
+        let w = [1.0, 1.0, rb[0], 1.0, 1.0, rb[1]];
+        let mut scale: f64 = 0.0;
+        let mut worst: f64 = 0.0;
+        let mut worst_force: f64 = 0.0;
+        let mut force_scale: f64 = 0.0;
+        for (a, b) in fast.iter().zip(&refr) {
+            assert_eq!(a.t, b.t);
+            for i in 0..6 {
+                scale = scale.max((b.u[i] * w[i]).abs());
+                worst = worst.max(((a.u[i] - b.u[i]) * w[i]).abs());
+            }
+            force_scale = force_scale.max(b.mesh.force.abs());
+            worst_force = worst_force.max((a.mesh.force - b.mesh.force).abs());
+        }
+        assert!(
+            worst <= 1e-10 * scale,
+            "{name}: displacements differ by {worst:e} m of {scale:e} m"
+        );
+        assert!(
+            worst_force <= 1e-7 * force_scale,
+            "{name}: mesh force differs by {worst_force:e} N of {force_scale:e} N"
+        );
+        eprintln!(
+            "{name}: {} of {} steps in the kernel, largest difference {:.2e} of {scale:.2e} m, force {:.2e} of {force_scale:.2e} N",
+            sf.kernel_steps, sf.steps, worst, worst_force
+        );
+    }
+}

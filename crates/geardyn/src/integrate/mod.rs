@@ -8,6 +8,9 @@ use crate::linalg::solve_in_place;
 use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 use std::time::Instant;
 
+mod fast;
+pub use fast::{Kernel, LocalPoly, EX_HALF_WIDTH, SIGMA_HALF_WIDTH};
+
 /// The time-stepping scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {
@@ -122,6 +125,8 @@ pub struct Settings {
     /// Error-controlled steps with event location instead of fixed steps; `dt`
     /// then only sets the output interval (dt * record_every).
     pub adaptive: Option<Adaptive>,
+    /// Which implementation takes the fixed steps (the specialised kernel by default).
+    pub kernel: Kernel,
 }
 
 impl Default for Settings {
@@ -136,6 +141,7 @@ impl Default for Settings {
             runaway_limit: 1e-3,
             progress_every: 1_000_000,
             adaptive: None,
+            kernel: Kernel::default(),
         }
     }
 }
@@ -231,6 +237,9 @@ pub struct Stats {
     pub records: u64,
     /// Steps rejected by the error control (adaptive stepping).
     pub rejected_steps: u64,
+    /// Steps taken by the specialised kernel ([`Kernel::Specialised`]); the
+    /// others went through the reference stepper.
+    pub kernel_steps: u64,
     /// Wall time of the integration (s).
     pub wall_time_s: f64,
 }
@@ -702,6 +711,20 @@ pub fn simulate(
     let mut stats = Stats::default();
     if settings.record_every > 0 {
         record(model, 0.0, &u, &v, &mut stats, sink)?;
+    }
+    if let Some(mut kernel) = fast::FastNewmark::new(model, settings, &stepper) {
+        kernel.run(
+            settings,
+            &stepper,
+            (&mut u, &mut v, &mut a),
+            &mut stats,
+            &mut last_contact,
+            sink,
+            n_steps,
+        )?;
+        sink.progress(n_steps, n_steps);
+        stats.wall_time_s = clock.elapsed().as_secs_f64();
+        return Ok(stats);
     }
     for n in 0..n_steps {
         let t0 = n as f64 * dt;

@@ -280,6 +280,12 @@ impl PemTables {
         }
     }
 
+    /// The pinion's and the gear's compliance tables (m/N over their own roll
+    /// distance, m) and the Hertzian compliance 1/k_h (m/N, 0 when left out).
+    pub fn parts(&self) -> (&UniformTable, &UniformTable, f64) {
+        (&self.pinion, &self.gear, self.hertz_compliance)
+    }
+
     /// Stiffness of a pair at `s` with line length `line` (N/m).
     #[inline]
     pub fn pair(&self, s: f64, line: f64) -> f64 {
