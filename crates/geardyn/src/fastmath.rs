@@ -43,6 +43,68 @@ pub fn sin_cos(d: f64) -> (f64, f64) {
     }
 }
 
+/// a * b + c as the hot loop computes it: fused into one FMA instruction
+/// (one rounding) or as a multiply and an add.
+pub trait MulAdd {
+    /// a * b + c.
+    fn mul_add(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// Fused multiply-add. Only for code compiled with the `fma` target feature:
+/// elsewhere `f64::mul_add` is a library call.
+#[derive(Debug, Clone, Copy)]
+pub struct Fused;
+
+/// A multiply, then an add (two roundings).
+#[derive(Debug, Clone, Copy)]
+pub struct Separate;
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+impl MulAdd for Separate {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// [`atan`] with the series' multiply-adds done by `A`.
+#[inline(always)]
+pub fn atan_by<A: MulAdd>(t: f64) -> f64 {
+    if t.abs() < SMALL {
+        let t2 = t * t;
+        let p = A::mul_add(-t2, 1.0 / 7.0, 1.0 / 5.0);
+        let p = A::mul_add(-t2, p, 1.0 / 3.0);
+        let p = A::mul_add(-t2, p, 1.0);
+        t * p
+    } else {
+        t.atan()
+    }
+}
+
+/// [`sin_cos`] with the series' multiply-adds done by `A`.
+#[inline(always)]
+pub fn sin_cos_by<A: MulAdd>(d: f64) -> (f64, f64) {
+    if d.abs() < SMALL {
+        let d2 = d * d;
+        let s = A::mul_add(-d2, 1.0 / 5040.0, 1.0 / 120.0);
+        let s = A::mul_add(-d2, s, 1.0 / 6.0);
+        let s = A::mul_add(-d2, s, 1.0);
+        let c = A::mul_add(-d2, 1.0 / 40320.0, 1.0 / 720.0);
+        let c = A::mul_add(-d2, c, 1.0 / 24.0);
+        let c = A::mul_add(-d2, c, 0.5);
+        let c = A::mul_add(-d2, c, 1.0);
+        (d * s, c)
+    } else {
+        d.sin_cos()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -60,6 +122,9 @@ mod tests {
                 assert!(close(asin(v), v.asin()), "asin {v}");
                 let (s, c) = sin_cos(v);
                 assert!(close(s, v.sin()) && close(c, v.cos()), "sin_cos {v}");
+                assert!(close(atan_by::<Separate>(v), v.atan()), "atan_by {v}");
+                let (s, c) = sin_cos_by::<Separate>(v);
+                assert!(close(s, v.sin()) && close(c, v.cos()), "sin_cos_by {v}");
             }
             x *= 1.013;
         }

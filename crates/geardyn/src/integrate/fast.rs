@@ -20,6 +20,11 @@
 //! - **Unbalance angles by rotation.** cos and sin of Omega t + phase advance
 //!   by a rotation each step, recomputed exactly every 64 steps (error below 64 x 2 ulp); the small
 //!   perturbation phi by its series.
+//! - **Fused multiply-adds where the processor has them.** The loop is
+//!   compiled twice, with and without the FMA instructions, and the FMA copy
+//!   runs where `is_x86_feature_detected!("fma")` says so (always on aarch64).
+//!   Set the environment variable `GEARDYN_NO_FMA` to run the other copy, for
+//!   results that match a processor without FMA to the last bit.
 //! - **Lean data flow.** Each Newton iterate evaluates the mesh once into a
 //!   small linearisation ([`Lin`]: h, dh/du, the force direction, the rate
 //!   vector of h', k_m, c_m and the Sherman-Morrison factors), and the
@@ -32,7 +37,7 @@
 
 use super::{RecordSink, Settings, Stats, Stepper};
 use crate::error::{Error, Result};
-use crate::fastmath;
+use crate::fastmath::{self, Fused, MulAdd, Separate};
 use crate::model::{Contact, GearPairModel, MeshLaw, Vec6, NDOF};
 use crate::stiffness::table::UniformTable;
 use crate::stiffness::{MeshStiffness, StiffnessShape, MAX_PAIRS};
@@ -123,8 +128,18 @@ impl LocalPoly {
     /// The value at centre + dx.
     #[inline(always)]
     pub fn eval(&self, dx: f64) -> f64 {
+        self.eval_by::<Separate>(dx)
+    }
+
+    /// The value at centre + dx, the Horner steps done by `A`.
+    #[inline(always)]
+    pub fn eval_by<A: MulAdd>(&self, dx: f64) -> f64 {
         let c = &self.coeffs;
-        c[0] + dx * (c[1] + dx * (c[2] + dx * (c[3] + dx * (c[4] + dx * c[5]))))
+        let mut p = c[5];
+        for k in (0..DEG).rev() {
+            p = A::mul_add(p, dx, c[k]);
+        }
+        p
     }
 }
 
@@ -328,7 +343,8 @@ pub(super) struct FastNewmark<'a> {
     polys: Polys,
     rotors: [Rotor; 2],
     stiff: Stiff,
-    tol: f64,
+    /// Newton stops when |x_i w_i| <= tol / (beta dt^2) for every i.
+    x_limit: f64,
     max_iter: u32,
 }
 
@@ -444,7 +460,7 @@ impl<'a> FastNewmark<'a> {
                 Rotor::new(p.speeds[1], p.unbalance[1].phase, dt),
             ],
             stiff,
-            tol: stepper.tol,
+            x_limit: stepper.tol / ck,
             max_iter: stepper.max_iter,
         })
     }
@@ -452,7 +468,7 @@ impl<'a> FastNewmark<'a> {
     /// The mesh stiffness shape at pinion angle `angle` with the line length
     /// changed by `dline` and the centre distance sigma.
     #[inline(always)]
-    fn stiffness(&self, angle: f64, dline: f64, sigma: f64) -> f64 {
+    fn stiffness<A: MulAdd>(&self, angle: f64, dline: f64, sigma: f64) -> f64 {
         match &self.stiff {
             Stiff::Pem {
                 pinion,
@@ -475,20 +491,20 @@ impl<'a> FastNewmark<'a> {
                 }
                 let line = self.shape.line0 + dline;
                 let start = line - gear_tip_roll;
-                let mut s = start0 + f * base_pitch - base_pitch;
+                let mut s = A::mul_add(f, *base_pitch, start0 - base_pitch);
                 // Sum of 1 / c_j as one fraction num / den.
                 let (mut num, mut den) = (0.0, 1.0);
                 let mut count = 0;
                 for _ in 0..*candidates {
                     if s >= start && s < *pinion_tip_roll && count < MAX_PAIRS {
-                        let c = hertz + pinion.eval(s) + gear.eval(line - s);
-                        num = num * c + den;
+                        let c = hertz + pinion.eval_by::<A>(s) + gear.eval_by::<A>(line - s);
+                        num = A::mul_add(num, c, den);
                         den *= c;
                         count += 1;
                     }
                     s += base_pitch;
                 }
-                offset + factor * (num / den)
+                A::mul_add(*factor, num / den, *offset)
             }
             Stiff::Other(m) => m.value(angle, self.shape.d0 * (1.0 + sigma).sqrt()),
         }
@@ -497,11 +513,11 @@ impl<'a> FastNewmark<'a> {
     /// The mesh at the iterate q at step index m (t = m dt); None where the kernel
     /// cannot take the step (coast-side contact, a singular tangent).
     #[inline(always)]
-    fn eval(&mut self, q: &Vec6, m: u64) -> Option<Lin> {
+    fn eval<A: MulAdd>(&mut self, q: &Vec6, m: u64) -> Option<Lin> {
         let t = m as f64 * self.dt;
         let ex = (q[3] - q[0]) * self.inv_d0;
         let ey = (q[4] - q[1]) * self.inv_d0;
-        let sigma = ex * (2.0 + ex) + ey * ey;
+        let sigma = A::mul_add(ex, 2.0 + ex, ey * ey);
         let mut ds = sigma - self.polys.sigma_c;
         let mut de = ex - self.polys.ex_c;
         if !(ds.abs() <= SIGMA_HALF_WIDTH && de.abs() <= EX_HALF_WIDTH) {
@@ -514,15 +530,15 @@ impl<'a> FastNewmark<'a> {
         }
         let sh = self.shape;
         let p = &self.polys;
-        let da = p.dalpha.eval(ds);
-        let beta = fastmath::atan(ey * p.r1.eval(de));
+        let da = p.dalpha.eval_by::<A>(ds);
+        let beta = fastmath::atan_by::<A>(ey * p.r1.eval_by::<A>(de));
         let dpsi = da - beta;
-        let (sd, cd) = fastmath::sin_cos(dpsi);
-        let sp = sh.sin_a0 * cd + sh.cos_a0 * sd;
-        let cp = sh.cos_a0 * cd - sh.sin_a0 * sd;
-        let bt = self.half_backlash + sh.rsum * p.dinv.eval(ds);
+        let (sd, cd) = fastmath::sin_cos_by::<A>(dpsi);
+        let sp = A::mul_add(sh.sin_a0, cd, sh.cos_a0 * sd);
+        let cp = A::mul_add(sh.cos_a0, cd, -sh.sin_a0 * sd);
+        let bt = A::mul_add(sh.rsum, p.dinv.eval_by::<A>(ds), self.half_backlash);
         let [rb0, rb1] = self.rb;
-        let rot = rb0 * q[2] + rb1 * q[5] + self.rot_rate_offset * t;
+        let rot = A::mul_add(rb0, q[2], A::mul_add(rb1, q[5], self.rot_rate_offset * t));
         let (e, e_rate) = if self.has_ste {
             self.model.params.ste.eval(t)
         } else {
@@ -532,30 +548,34 @@ impl<'a> FastNewmark<'a> {
         let (dte, gh, hv) = if self.paper {
             let dx = q[0] - q[3];
             let dy = q[1] - q[4];
-            let dte = dx * sp + dy * cp + rot - e;
-            let (sb, cb) = fastmath::sin_cos(beta);
-            let (sda, cda) = fastmath::sin_cos(da);
+            let dte = A::mul_add(dx, sp, A::mul_add(dy, cp, rot - e));
+            let (sb, cb) = fastmath::sin_cos_by::<A>(beta);
+            let (sda, cda) = fastmath::sin_cos_by::<A>(da);
             let sa = sh.sin_a0 * cda + sh.cos_a0 * sda;
             let (bx, by) = (sa * cb, sa * sb);
             let gh = [sp + bx, cp + by, rb0, -sp - bx, -cp - by, rb1];
             let a = 1.0 + ex;
             let pp = dx * cp - dy * sp;
-            let ka = (pp * p.g.eval(ds) - p.b.eval(ds)) * self.inv_d0;
-            let kb = -pp * p.h.eval(ds) * self.inv_d0;
+            let ka = A::mul_add(pp, p.g.eval_by::<A>(ds), -p.b.eval_by::<A>(ds)) * self.inv_d0;
+            let kb = -pp * p.h.eval_by::<A>(ds) * self.inv_d0;
             let c3 = ka * a - kb * ey;
             let c4 = ka * ey + kb * a;
             (dte, gh, [sp - c3, cp - c4, rb0, -sp + c3, -cp + c4, rb1])
         } else {
-            (rot - sh.rsum * beta - e, g, g)
+            (A::mul_add(-sh.rsum, beta, rot - e), g, g)
         };
         // (Written so that a NaN also hands the step over.)
         if (dte + bt).is_nan() || dte + bt < BACK_MARGIN {
             return None;
         }
-        let angle = self.speeds[0] * t + q[2] + if self.paper { 0.0 } else { dpsi };
-        let k = self.stiffness(angle, p.dline.eval(ds), sigma);
+        let angle = A::mul_add(
+            self.speeds[0],
+            t,
+            q[2] + if self.paper { 0.0 } else { dpsi },
+        );
+        let k = self.stiffness::<A>(angle, p.dline.eval_by::<A>(ds), sigma);
         let c = self.damping_factor * k.max(0.0).sqrt();
-        let w = self.ck * k + self.cg * c;
+        let w = A::mul_add(self.ck, k, self.cg * c);
         let mut lin = Lin {
             h0: dte - bt,
             gh,
@@ -570,7 +590,7 @@ impl<'a> FastNewmark<'a> {
             for i in 0..2 {
                 let o = 3 * i;
                 let (sn, cn) = self.rotors[i].at(m);
-                let (sf, cf) = fastmath::sin_cos(q[o + 2]);
+                let (sf, cf) = fastmath::sin_cos_by::<A>(q[o + 2]);
                 let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
                 lin.trig[i] = (s, c);
                 let (pp, qq) = (-self.me[i] * s, self.me[i] * c);
@@ -585,10 +605,13 @@ impl<'a> FastNewmark<'a> {
                 lin.ag[i] = g[i] * self.dinv[i];
             }
         }
-        let gy: f64 = (0..NDOF).map(|i| gh[i] * lin.ag[i]).sum();
+        let mut gy = 0.0;
+        for i in 0..NDOF {
+            gy = A::mul_add(gh[i], lin.ag[i], gy);
+        }
         let den = 1.0 + w * gy;
         lin.sm = w / den;
-        if !(lin.sm.is_finite() && lin.schur_inv.iter().all(|x| x.is_finite())) {
+        if !(lin.sm.is_finite() && lin.schur_inv[0].is_finite() && lin.schur_inv[1].is_finite()) {
             return None;
         }
         Some(lin)
@@ -614,25 +637,32 @@ impl<'a> FastNewmark<'a> {
     /// One Newton iteration at the iterate (u1, v1, a1) with the mesh `lin`:
     /// the correction of a1 and whether the teeth are in contact, with h.
     #[inline(always)]
-    fn iteration(&self, lin: &Lin, u1: &Vec6, v1: &Vec6, a1: &Vec6) -> (Vec6, bool, f64) {
+    fn iteration<A: MulAdd>(
+        &self,
+        lin: &Lin,
+        u1: &Vec6,
+        v1: &Vec6,
+        a1: &Vec6,
+    ) -> (Vec6, bool, f64) {
         let h = lin.h0;
         let drive = h > 0.0;
         let force = if drive {
             let mut hd = lin.hv0;
             for i in 0..NDOF {
-                hd += lin.hv[i] * v1[i];
+                hd = A::mul_add(lin.hv[i], v1[i], hd);
             }
-            lin.k * h + lin.c * hd
+            A::mul_add(lin.k, h, lin.c * hd)
         } else {
             0.0
         };
         let mut b = [0.0; NDOF];
         for i in 0..NDOF {
-            b[i] = self.fext[i]
-                - self.mass[i] * a1[i]
-                - self.cs[i] * v1[i]
-                - self.ks[i] * u1[i]
-                - force * lin.g[i];
+            let r = A::mul_add(
+                self.mass[i],
+                a1[i],
+                A::mul_add(self.cs[i], v1[i], self.ks[i] * u1[i]),
+            );
+            b[i] = A::mul_add(-force, lin.g[i], self.fext[i] - r);
         }
         let mut x = if self.unbalance {
             for i in 0..2 {
@@ -657,11 +687,11 @@ impl<'a> FastNewmark<'a> {
         if drive {
             let mut gx = 0.0;
             for i in 0..NDOF {
-                gx += lin.gh[i] * x[i];
+                gx = A::mul_add(lin.gh[i], x[i], gx);
             }
             let f = lin.sm * gx;
             for i in 0..NDOF {
-                x[i] -= f * lin.ag[i];
+                x[i] = A::mul_add(-f, lin.ag[i], x[i]);
             }
         }
         (x, drive, if drive { h } else { 0.0 })
@@ -674,29 +704,32 @@ impl<'a> FastNewmark<'a> {
     /// None where the reference stepper must take the step.
     #[allow(clippy::type_complexity)]
     #[inline(always)]
-    fn step(
+    fn step<A>(
         &mut self,
         lin: &Lin,
         up: &Vec6,
         vp: &Vec6,
         a: &Vec6,
         m: u64,
-    ) -> Option<(Vec6, Vec6, Vec6, Contact, f64, u32)> {
+    ) -> Option<(Vec6, Vec6, Vec6, Contact, f64, u32)>
+    where
+        A: MulAdd,
+    {
         let (mut u1, mut v1, mut a1) = (*up, *vp, *a);
         let mut lin = *lin;
         let mut iters = 0u32;
         loop {
             iters += 1;
-            let (x, drive, h) = self.iteration(&lin, &u1, &v1, &a1);
-            let mut corr: f64 = 0.0;
+            let (x, drive, h) = self.iteration::<A>(&lin, &u1, &v1, &a1);
+            // |ck x_i w_i| <= tol for every i, without a maximum (NaN fails it).
+            let mut converged = true;
             for i in 0..NDOF {
-                corr = corr.max((x[i] * self.weights[i]).abs());
-                u1[i] += self.ck * x[i];
-                v1[i] += self.cg * x[i];
+                converged &= (x[i] * self.weights[i]).abs() <= self.x_limit;
+                u1[i] = A::mul_add(self.ck, x[i], u1[i]);
+                v1[i] = A::mul_add(self.cg, x[i], v1[i]);
                 a1[i] += x[i];
             }
-            let corr = self.ck * corr;
-            if corr <= self.tol {
+            if converged {
                 let contact = if drive {
                     Contact::Drive
                 } else {
@@ -704,21 +737,25 @@ impl<'a> FastNewmark<'a> {
                 };
                 return Some((u1, v1, a1, contact, h, iters));
             }
-            if !corr.is_finite() || iters >= self.max_iter {
+            let mut finite = true;
+            for xi in x {
+                finite &= xi.is_finite();
+            }
+            if !finite || iters >= self.max_iter {
                 return None;
             }
-            lin = self.eval(&u1, m)?;
+            lin = self.eval::<A>(&u1, m)?;
         }
     }
 
     /// The predictor of a step from (u, v, a): u + dt v + dt^2 a / 2, v + dt a.
     #[inline(always)]
-    fn predict(&self, u: &Vec6, v: &Vec6, a: &Vec6) -> (Vec6, Vec6) {
+    fn predict<A: MulAdd>(&self, u: &Vec6, v: &Vec6, a: &Vec6) -> (Vec6, Vec6) {
         let mut up = [0.0; NDOF];
         let mut vp = [0.0; NDOF];
         for i in 0..NDOF {
-            up[i] = u[i] + self.dt * v[i] + self.half_dt2 * a[i];
-            vp[i] = v[i] + self.dt * a[i];
+            up[i] = A::mul_add(self.half_dt2, a[i], A::mul_add(self.dt, v[i], u[i]));
+            vp[i] = A::mul_add(self.dt, a[i], v[i]);
         }
         (up, vp)
     }
@@ -726,6 +763,59 @@ impl<'a> FastNewmark<'a> {
     /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn run(
+        &mut self,
+        settings: &Settings,
+        stepper: &Stepper,
+        state: (&mut Vec6, &mut Vec6, &mut Vec6),
+        stats: &mut Stats,
+        last_contact: &mut Contact,
+        sink: &mut dyn RecordSink,
+        n_steps: u64,
+    ) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        if std::env::var_os("GEARDYN_NO_FMA").is_none()
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the processor has the FMA instructions.
+            return unsafe {
+                self.run_fma(settings, stepper, state, stats, last_contact, sink, n_steps)
+            };
+        }
+        #[cfg(target_arch = "aarch64")]
+        return self.run_with::<Fused>(
+            settings,
+            stepper,
+            state,
+            stats,
+            last_contact,
+            sink,
+            n_steps,
+        );
+        #[allow(unreachable_code)]
+        self.run_with::<Separate>(settings, stepper, state, stats, last_contact, sink, n_steps)
+    }
+
+    /// [`Self::run_with`] compiled with the FMA instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn run_fma(
+        &mut self,
+        settings: &Settings,
+        stepper: &Stepper,
+        state: (&mut Vec6, &mut Vec6, &mut Vec6),
+        stats: &mut Stats,
+        last_contact: &mut Contact,
+        sink: &mut dyn RecordSink,
+        n_steps: u64,
+    ) -> Result<()> {
+        self.run_with::<Fused>(settings, stepper, state, stats, last_contact, sink, n_steps)
+    }
+
+    /// The loop, with the multiply-adds done by `A`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn run_with<A: MulAdd>(
         &mut self,
         settings: &Settings,
         stepper: &Stepper,
@@ -744,9 +834,13 @@ impl<'a> FastNewmark<'a> {
         let mut max_iters = 0u32;
         for n in 0..n_steps {
             let m = n + 1;
-            let (up, vp) = self.predict(u, v, a);
-            let lin = self.eval(&up, m);
-            let taken = lin.and_then(|l| self.step(&l, &up, &vp, a, m));
+            let (up, vp) = self.predict::<A>(u, v, a);
+            let lin = self.eval::<A>(&up, m);
+            // (No closure here: it would be compiled without the FMA feature.)
+            let taken = match lin {
+                Some(l) => self.step::<A>(&l, &up, &vp, a, m),
+                None => None,
+            };
             let (contact, h) = match taken {
                 Some((u1, v1, a1, contact, h, iters)) => {
                     *u = u1;
@@ -769,9 +863,11 @@ impl<'a> FastNewmark<'a> {
                     (out.ms.contact, out.ms.h)
                 }
             };
-            if [u[0], u[1], u[3], u[4], h]
-                .iter()
-                .any(|x| x.is_nan() || x.abs() > lim)
+            if u[0].abs() > lim
+                || u[1].abs() > lim
+                || u[3].abs() > lim
+                || u[4].abs() > lim
+                || h.abs() > lim
             {
                 return Err(Error::Integration {
                     reason: format!(

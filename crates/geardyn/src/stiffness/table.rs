@@ -78,6 +78,16 @@ impl UniformTable {
         let c = &self.coeffs[i];
         c[0] + u * (c[1] + u * (c[2] + u * c[3]))
     }
+
+    /// [`UniformTable::eval`] with the Horner steps done by `A`.
+    #[inline(always)]
+    pub fn eval_by<A: crate::fastmath::MulAdd>(&self, x: f64) -> f64 {
+        let t = (x - self.x0) * self.inv_h;
+        let i = (t as isize).clamp(0, self.coeffs.len() as isize - 1) as usize;
+        let u = t - i as f64;
+        let c = &self.coeffs[i];
+        A::mul_add(A::mul_add(A::mul_add(c[3], u, c[2]), u, c[1]), u, c[0])
+    }
 }
 
 #[cfg(test)]
