@@ -755,3 +755,60 @@ fn the_specialised_kernel_follows_the_reference_stepper() {
         );
     }
 }
+
+#[test]
+fn batched_runs_equal_single_runs_bit_for_bit() {
+    // Records of every model, single and batched (lanes of 4, the last batch
+    // partly filled), on the paper's cases and an impact case whose contact
+    // losses hand steps to the reference stepper.
+    let mut kick = paper_system(1, MeshLaw::Exact);
+    let ratio = kick.pair.gear.base_radius / kick.pair.pinion.base_radius;
+    kick.drive_torque = 5.0;
+    kick.load_torque = 5.0 * ratio;
+    kick.half_backlash = 5e-6;
+    for (law, dt, duration) in [
+        (MeshLaw::Paper, 1e-9, 2e-5),
+        (MeshLaw::Exact, 1e-9, 2e-5),
+        (MeshLaw::Paper, 1e-7, 2e-3),
+        (MeshLaw::Exact, 1e-7, 2e-3),
+    ] {
+        let mut models: Vec<GearPairModel> = (1..=8).map(|s| model(paper_system(s, law))).collect();
+        let mut k = kick.clone();
+        k.mesh_law = law;
+        models.push(model(k));
+        let s = Settings {
+            dt,
+            duration,
+            record_every: 7,
+            ..Default::default()
+        };
+        let mut ics = vec![InitialCondition::StaticEquilibrium; 8];
+        let u0 = static_equilibrium(&models[8]).unwrap();
+        ics.push(InitialCondition::Given {
+            u: u0,
+            v: [0.0, 0.0, -40.0, 0.0, 0.0, 0.0],
+        });
+        let single: Vec<(Vec<Record>, Stats)> = models
+            .iter()
+            .zip(&ics)
+            .map(|(m, ic)| simulate_collect(m, &s, ic).unwrap())
+            .collect();
+        let refs: Vec<&GearPairModel> = models.iter().collect();
+        let mut sinks: Vec<Vec<Record>> = vec![Vec::new(); models.len()];
+        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+            sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+        let batched = simulate_batch(&refs, &s, &ics, &mut dyn_sinks);
+        drop(dyn_sinks);
+        for (i, ((rec, st), b)) in single.iter().zip(&batched).enumerate() {
+            let b = b.as_ref().unwrap();
+            assert_eq!(&sinks[i], rec, "{law:?} dt {dt}: model {i}");
+            assert_eq!(st.steps, b.steps);
+            assert_eq!(st.kernel_steps, b.kernel_steps, "{law:?} dt {dt}: model {i}");
+            assert_eq!(st.newton_iterations, b.newton_iterations);
+            assert_eq!(st.contact_losses, b.contact_losses);
+            assert!(b.kernel_steps > 0);
+        }
+        let losses = batched[8].as_ref().unwrap().contact_losses;
+        assert!(losses > 0, "{law:?} dt {dt}: the kicked case never lost contact");
+    }
+}

@@ -35,6 +35,9 @@
 //! runs both on the paper's cases, on the rectangular and transmission-error
 //! models and on a backlash-impact case.
 
+#[cfg(target_arch = "x86_64")]
+pub(super) mod batch;
+
 use super::{RecordSink, Settings, Stats, Stepper};
 use crate::error::{Error, Result};
 use crate::fastmath::{self, Fused, MulAdd, Separate};

@@ -750,6 +750,137 @@ pub fn simulate(
     Ok(stats)
 }
 
+/// Integrates several models with the same settings, each from its own
+/// initial condition into its own sink, as [`simulate`] does one by one; with
+/// fixed Newmark steps they are stepped four at a time, one per SIMD lane of
+/// the specialised kernel (a lane's results equal those of [`simulate`] on the
+/// same processor). Each result is that model's own; a failing model does not
+/// stop the others. The wall time of a batch is reported for each of its models.
+pub fn simulate_batch(
+    models: &[&GearPairModel],
+    settings: &Settings,
+    ics: &[InitialCondition],
+    sinks: &mut [&mut dyn RecordSink],
+) -> Vec<Result<Stats>> {
+    let n = models.len();
+    if ics.len() != n || sinks.len() != n {
+        let e = || {
+            Error::invalid(
+                "simulate_batch",
+                format!("{n} models, {} initial conditions, {} sinks", ics.len(), sinks.len()),
+                "one initial condition and one sink per model",
+                "equal lengths",
+            )
+        };
+        return (0..n).map(|_| Err(e())).collect();
+    }
+    if let Err(e) = settings.validate() {
+        return (0..n).map(|_| Err(e.clone())).collect();
+    }
+    let mut results: Vec<Result<Stats>> = Vec::with_capacity(n);
+    let mut start = 0;
+    for chunk in models.chunks(4) {
+        let sinks = &mut sinks[start..start + chunk.len()];
+        let ics = &ics[start..start + chunk.len()];
+        start += chunk.len();
+        results.extend(simulate_chunk(chunk, settings, ics, sinks));
+    }
+    results
+}
+
+/// Up to four models of [`simulate_batch`]: batched when the kernel applies to
+/// all of them alike, one by one otherwise.
+fn simulate_chunk(
+    models: &[&GearPairModel],
+    settings: &Settings,
+    ics: &[InitialCondition],
+    sinks: &mut [&mut dyn RecordSink],
+) -> Vec<Result<Stats>> {
+    let one_by_one = |sinks: &mut [&mut dyn RecordSink]| {
+        models
+            .iter()
+            .zip(ics)
+            .zip(sinks.iter_mut())
+            .map(|((m, ic), sink)| simulate(m, settings, ic, &mut **sink))
+            .collect::<Vec<_>>()
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    return one_by_one(sinks);
+    #[cfg(target_arch = "x86_64")]
+    {
+    let clock = Instant::now();
+    let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
+    let mut lanes = Vec::new();
+    for (m, st) in models.iter().zip(&steppers) {
+        match fast::FastNewmark::new(m, settings, st) {
+            Some(k) => lanes.push(k),
+            None => return one_by_one(sinks),
+        }
+    }
+    let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
+        return one_by_one(sinks);
+    };
+    // Initial states; a model that cannot start gets its error now and the
+    // whole chunk goes one by one (rare: it only happens for bad inputs).
+    let mut states = Vec::new();
+    let mut last = Vec::new();
+    for (i, m) in models.iter().enumerate() {
+        let start = initial_state(m, &ics[i]).and_then(|(u, v)| {
+            let a = steppers[i].acceleration(0.0, &u, &v, 0)?;
+            Ok((u, v, a))
+        });
+        match start {
+            Ok(s) => {
+                last.push(m.mesh_state(0.0, &s.0, &s.1, None).contact);
+                states.push(s);
+            }
+            Err(_) => {
+                drop(batch);
+                return one_by_one(sinks);
+            }
+        }
+    }
+    let n_steps = settings.steps();
+    let mut stats = vec![Stats::default(); models.len()];
+    let mut results: Vec<Result<()>> = (0..models.len()).map(|_| Ok(())).collect();
+    for (i, m) in models.iter().enumerate() {
+        if settings.record_every > 0 {
+            let (u, v, _) = states[i];
+            if let Err(e) = record(m, 0.0, &u, &v, &mut stats[i], &mut *sinks[i]) {
+                results[i] = Err(e);
+            }
+        }
+    }
+    if results.iter().any(|r| r.is_err()) {
+        drop(batch);
+        return one_by_one(sinks);
+    }
+    batch.run(
+        settings,
+        &steppers,
+        &mut states,
+        &mut stats,
+        &mut last,
+        sinks,
+        &mut results,
+        n_steps,
+    );
+    let wall = clock.elapsed().as_secs_f64();
+    results
+        .into_iter()
+        .zip(stats)
+        .zip(sinks.iter_mut())
+        .map(|((r, mut st), sink)| {
+            r.map(|()| {
+                sink.progress(n_steps, n_steps);
+                st.wall_time_s = wall;
+                st
+            })
+        })
+        .collect()
+    }
+}
+
 /// Pinion angle that sets the mesh phase (as in [`GearPairModel::mesh_state`]).
 fn mesh_angle(model: &GearPairModel, t: f64, u: &Vec6, v: &Vec6) -> (f64, f64, f64) {
     let ms = model.mesh_state(t, u, v, None);

@@ -79,6 +79,12 @@ impl UniformTable {
         c[0] + u * (c[1] + u * (c[2] + u * c[3]))
     }
 
+    /// First node, 1 / spacing and the per-interval cubic coefficients (for
+    /// vectorised lookups that must equal [`UniformTable::eval_by`]).
+    pub fn raw(&self) -> (f64, f64, &[[f64; 4]]) {
+        (self.x0, self.inv_h, &self.coeffs)
+    }
+
     /// [`UniformTable::eval`] with the Horner steps done by `A`.
     #[inline(always)]
     pub fn eval_by<A: crate::fastmath::MulAdd>(&self, x: f64) -> f64 {
