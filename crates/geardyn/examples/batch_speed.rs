@@ -19,7 +19,8 @@ fn main() {
     } else {
         MeshLaw::Paper
     };
-    let models: Vec<GearPairModel> = (1..=4)
+    let sims: Vec<usize> = std::env::args().nth(2).map(|s| s.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![1, 2, 3, 4]);
+    let models: Vec<GearPairModel> = sims.iter().map(|&s| s)
         .map(|s| GearPairModel::new(paper_system(s, law)).unwrap())
         .collect();
     let steps = 200_000u64;

@@ -4,7 +4,9 @@
 use super::doe::{full_factorial, run_parallel, Case, Factor};
 use super::spectrum::{amplitude_spectrum, Spectrum, Window};
 use crate::error::{Error, Result};
-use crate::integrate::{simulate, Adaptive, InitialCondition, Record, RecordSink, Settings, Stats};
+use crate::integrate::{
+    simulate, simulate_batch, Adaptive, InitialCondition, Record, RecordSink, Settings, Stats,
+};
 use crate::model::{GearPairModel, MeshLaw, Vec6};
 use crate::presets::paper_system;
 
@@ -224,7 +226,26 @@ pub fn run_and_analyse(
     run: &SpectralRun,
     reference: [f64; 4],
 ) -> Result<Analysed> {
-    let (every, first, n) = run.validate()?;
+    run_and_analyse_batch(&[model], run, &[reference])
+        .pop()
+        .unwrap_or_else(|| {
+            Err(Error::Output {
+                reason: "no result".into(),
+            })
+        })
+}
+
+/// [`run_and_analyse`] for several models with the same run settings, stepped
+/// together by [`simulate_batch`] at fixed steps (the same results as one by one).
+pub fn run_and_analyse_batch(
+    models: &[&GearPairModel],
+    run: &SpectralRun,
+    references: &[[f64; 4]],
+) -> Vec<Result<Analysed>> {
+    let (every, first, n) = match run.validate() {
+        Ok(x) => x,
+        Err(e) => return models.iter().map(|_| Err(e.clone())).collect(),
+    };
     let duration = (first as f64 + n as f64 - 1.0) * run.sample_interval;
     let settings = match run.adaptive {
         None => Settings {
@@ -243,14 +264,48 @@ pub fn run_and_analyse(
             ..Settings::default()
         },
     };
-    let mut sink = Samples {
-        first,
-        n,
-        count: 0,
-        data: Vec::with_capacity(n),
-        mesh: Vec::with_capacity(n),
+    let mut sinks: Vec<Samples> = models
+        .iter()
+        .map(|_| Samples {
+            first,
+            n,
+            count: 0,
+            data: Vec::with_capacity(n),
+            mesh: Vec::with_capacity(n),
+        })
+        .collect();
+    let stats: Vec<Result<Stats>> = {
+        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+            sinks.iter_mut().map(|s| s as &mut dyn RecordSink).collect();
+        if settings.adaptive.is_some() {
+            models
+                .iter()
+                .zip(dyn_sinks.iter_mut())
+                .map(|(m, sink)| simulate(m, &settings, &run.initial, &mut **sink))
+                .collect()
+        } else {
+            let ics = vec![run.initial; models.len()];
+            simulate_batch(models, &settings, &ics, &mut dyn_sinks)
+        }
     };
-    let stats = simulate(model, &settings, &run.initial, &mut sink)?;
+    models
+        .iter()
+        .zip(sinks)
+        .zip(stats)
+        .zip(references)
+        .map(|(((m, sink), st), r)| analyse(m, run, *r, sink, st?))
+        .collect()
+}
+
+/// The spectra and responses of one run's samples.
+fn analyse(
+    model: &GearPairModel,
+    run: &SpectralRun,
+    reference: [f64; 4],
+    sink: Samples,
+    stats: Stats,
+) -> Result<Analysed> {
+    let n = sink.n;
     if sink.data.len() != n {
         return Err(Error::Output {
             reason: format!("expected {n} samples, got {}", sink.data.len()),
@@ -322,25 +377,11 @@ pub fn natural_frequencies(model: &GearPairModel) -> Result<Vec6> {
 
 /// Runs simulation `sim` (1 to 8) and analyses it.
 pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<CaseResult> {
-    if !(1..=8).contains(&sim) {
-        return Err(Error::invalid(
-            "sim",
-            sim,
-            "the paper has simulations 1 to 8",
-            "1 to 8",
-        ));
-    }
-    let model = GearPairModel::new(paper_system(sim, opts.mesh_law))?;
-    let t = PAPER_TABLE_3[sim - 1];
-    let a = run_and_analyse(&model, &opts.run, [t[4], t[5], t[6], t[7]])?;
-    Ok(CaseResult {
-        sim,
-        peaks: a.peaks,
-        spectra: keep_spectra.then_some(a.spectra),
-        natural_frequencies: natural_frequencies(&model)?,
-        rotation_frequencies: [model.params.speeds[0].abs(), model.params.speeds[1].abs()],
-        mesh_frequency: model.mesh_frequency(),
-        stats: a.stats,
+    let keep = if keep_spectra { vec![sim] } else { vec![] };
+    run_cases(&[sim], opts, &keep).pop().unwrap_or_else(|| {
+        Err(Error::Output {
+            reason: "no result".into(),
+        })
     })
 }
 
@@ -353,10 +394,91 @@ pub fn reproduce(
     on_done: impl Fn(usize, &Result<CaseResult>) + Sync,
 ) -> Vec<Result<CaseResult>> {
     let (_, cases) = table_2_design();
-    run_parallel(
-        &cases,
+    // Fixed steps: up to four simulations per batch, as many batches as
+    // threads (a batch's results equal the one-by-one results bit for bit, so
+    // the grouping does not change the table).
+    let workers = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let per_batch = if opts.run.adaptive.is_none() {
+        cases.len().div_ceil(workers.max(1)).clamp(1, 4)
+    } else {
+        1
+    };
+    let groups: Vec<Vec<usize>> = (1..=cases.len())
+        .collect::<Vec<_>>()
+        .chunks(per_batch)
+        .map(|c| c.to_vec())
+        .collect();
+    let group_cases: Vec<Case> = (0..groups.len())
+        .map(|index| Case {
+            index,
+            levels: Vec::new(),
+        })
+        .collect();
+    let results = run_parallel(
+        &group_cases,
         threads,
-        |c| run_case(c.index + 1, opts, keep.contains(&(c.index + 1))),
-        |c, r| on_done(c.index + 1, r),
-    )
+        |c| -> std::result::Result<Vec<Result<CaseResult>>, ()> {
+            let sims = &groups[c.index];
+            let out = run_cases(sims, opts, keep);
+            for (sim, r) in sims.iter().zip(&out) {
+                on_done(*sim, r);
+            }
+            Ok(out)
+        },
+        |_, _| {},
+    );
+    results
+        .into_iter()
+        .flat_map(|r| r.unwrap_or_default())
+        .collect()
+}
+
+/// Runs simulations `sims` (1 to 8) as one batch and analyses them.
+fn run_cases(sims: &[usize], opts: &PaperOptions, keep: &[usize]) -> Vec<Result<CaseResult>> {
+    let mut models = Vec::new();
+    for &sim in sims {
+        let m = if (1..=8).contains(&sim) {
+            GearPairModel::new(paper_system(sim, opts.mesh_law))
+        } else {
+            Err(Error::invalid(
+                "sim",
+                sim,
+                "the paper has simulations 1 to 8",
+                "1 to 8",
+            ))
+        };
+        match m {
+            Ok(m) => models.push(m),
+            Err(e) => return sims.iter().map(|_| Err(e.clone())).collect(),
+        }
+    }
+    let refs: Vec<&GearPairModel> = models.iter().collect();
+    let references: Vec<[f64; 4]> = sims
+        .iter()
+        .map(|&sim| {
+            let t = PAPER_TABLE_3[sim - 1];
+            [t[4], t[5], t[6], t[7]]
+        })
+        .collect();
+    let analysed = run_and_analyse_batch(&refs, &opts.run, &references);
+    sims.iter()
+        .zip(&models)
+        .zip(analysed)
+        .map(|((&sim, model), a)| {
+            let a = a?;
+            Ok(CaseResult {
+                sim,
+                peaks: a.peaks,
+                spectra: keep.contains(&sim).then_some(a.spectra),
+                natural_frequencies: natural_frequencies(model)?,
+                rotation_frequencies: [model.params.speeds[0].abs(), model.params.speeds[1].abs()],
+                mesh_frequency: model.mesh_frequency(),
+                stats: a.stats,
+            })
+        })
+        .collect()
 }

@@ -66,7 +66,7 @@ pub const EX_HALF_WIDTH: f64 = 1e-4;
 /// The coast flanks must stay this far apart (m) for the kernel to take a step.
 const BACK_MARGIN: f64 = 1e-12;
 /// Steps between exact recomputations of the unbalance angles' cosine and sine.
-const RESYNC: u64 = 64;
+pub(super) const RESYNC: u64 = 64;
 
 /// A polynomial in powers of (x - centre) that interpolates a function at
 /// the Chebyshev nodes of [centre - half_width, centre + half_width].

@@ -9,7 +9,7 @@
 //! is handed over like any other step the kernel cannot take: that lane's step
 //! is then taken by its reference stepper, the other lanes go on.
 
-use super::{FastNewmark, LocalPoly, Polys, Stiff, BACK_MARGIN, DEG, EX_HALF_WIDTH, SIGMA_HALF_WIDTH};
+use super::{FastNewmark, LocalPoly, Polys, Rotor, Stiff, RESYNC, BACK_MARGIN, DEG, EX_HALF_WIDTH, SIGMA_HALF_WIDTH};
 use crate::error::{Error, Result};
 use crate::fastmath::SMALL;
 use crate::integrate::{count_contact, record, RecordSink, Settings, Stats, Stepper};
@@ -141,6 +141,32 @@ fn mask_from(b: [bool; LANES]) -> Mask {
     let m = |x: bool| if x { -1i64 } else { 0 };
     _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0])))
 }
+
+fn lanes_plain(v: V) -> [f64; LANES] {
+    // SAFETY: __m256d and [f64; 4] have the same size, and every bit pattern is valid.
+    unsafe { std::mem::transmute::<V, [f64; LANES]>(v) }
+}
+fn from_lanes_plain(a: [f64; LANES]) -> V {
+    // SAFETY: as in `lanes_plain`.
+    unsafe { std::mem::transmute::<[f64; LANES], V>(a) }
+}
+
+/// The lane masks of the 16 bit patterns.
+const MASKS: [[i64; 4]; 16] = {
+    let mut t = [[0i64; 4]; 16];
+    let mut b = 0;
+    while b < 16 {
+        let mut l = 0;
+        while l < 4 {
+            if b >> l & 1 == 1 {
+                t[b][l] = -1;
+            }
+            l += 1;
+        }
+        b += 1;
+    }
+    t
+};
 
 /// [`UniformTable::eval_by`] in four lanes: the same interval, the same Horner steps.
 #[inline]
@@ -371,6 +397,10 @@ pub(in crate::integrate) struct Batch<'a, 'b> {
     k: Consts,
     polys: PolysV,
     candidates: usize,
+    /// Per gear: the lanes' rotors (the scalar kernel's, for the exact
+    /// recomputations) and their current (sin, cos), advanced together.
+    rot_index: u64,
+    rot: [([Rotor; LANES], V, V); 2],
 }
 
 impl<'a, 'b> Batch<'a, 'b> {
@@ -445,7 +475,21 @@ impl<'a, 'b> Batch<'a, 'b> {
         for l in 0..LANES {
             polys.set(l, &lanes[l.min(lanes.len() - 1)].polys);
         }
+        let rotors = |i: usize| -> [Rotor; LANES] {
+            std::array::from_fn(|l| lanes[l.min(lanes.len() - 1)].rotors[i])
+        };
+        // The rotors start where the scalar kernels' are (index 0, exact values).
+        let start = |i: usize| {
+            let r = rotors(i);
+            (
+                r,
+                from_lanes_plain(std::array::from_fn(|l| r[l].sin)),
+                from_lanes_plain(std::array::from_fn(|l| r[l].cos)),
+            )
+        };
         Some(Batch {
+            rot_index: lanes[0].rotors[0].index,
+            rot: [start(0), start(1)],
             source: std::array::from_fn(|l| l.min(lanes.len() - 1)),
             paper: first.paper,
             unbalance: lanes.iter().any(|k| k.unbalance),
@@ -595,12 +639,7 @@ impl<'a, 'b> Batch<'a, 'b> {
         if self.unbalance {
             for i in 0..2 {
                 let o = 3 * i;
-                let mut sn = [0.0; LANES];
-                let mut cn = [0.0; LANES];
-                for l in 0..LANES {
-                    (sn[l], cn[l]) = self.lanes[self.source[l]].rotors[i].at(m);
-                }
-                let (sn, cn) = (from_lanes(sn), from_lanes(cn));
+                let (sn, cn) = self.rotor(i, m);
                 ok = and(ok, small(q[o + 2]));
                 let (sf, cf) = sin_cos(q[o + 2]);
                 // As the scalar kernel: products, then the sum.
@@ -637,6 +676,36 @@ impl<'a, 'b> Batch<'a, 'b> {
         lin.sm = div(w, add(splat(1.0), mul(w, gy)));
         ok = and(ok, finite(lin.sm));
         (lin, ok)
+    }
+
+    /// (sin, cos) of Omega_i m dt + phase in every lane: the scalar rotors'
+    /// rotation (products, then the sums, as there) or their exact values.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn rotor(&mut self, i: usize, m: u64) -> (V, V) {
+        if i == 0 && m != self.rot_index {
+            let next = m == self.rot_index.wrapping_add(1) && m % RESYNC != 0;
+            for g in 0..2 {
+                let (rs, s, c) = &mut self.rot[g];
+                if next {
+                    let (sc, ss) = (splat(rs[0].step_cos), splat(rs[0].step_sin));
+                    let (s0, c0) = (*s, *c);
+                    *s = add(mul(s0, sc), mul(c0, ss));
+                    *c = sub(mul(c0, sc), mul(s0, ss));
+                } else {
+                    let mut sv = [0.0; LANES];
+                    let mut cv = [0.0; LANES];
+                    for l in 0..LANES {
+                        rs[l].exact(m);
+                        (sv[l], cv[l]) = (rs[l].sin, rs[l].cos);
+                    }
+                    *s = from_lanes(sv);
+                    *c = from_lanes(cv);
+                }
+            }
+            self.rot_index = m;
+        }
+        (self.rot[i].1, self.rot[i].2)
     }
 
     /// k_m of all lanes (the scalar kernel's PEM branch, lane by lane).
@@ -827,38 +896,66 @@ impl<'a, 'b> Batch<'a, 'b> {
         let max_iter = self.lanes[0].max_iter;
         let zero = splat(0.0);
         // Lane l of the vectors holds simulation source[l]; a finished or
-        // failed simulation's lane is parked on a copy of a live one.
+        // failed simulation's lane is parked on a copy of a live one. The
+        // vectors hold the state; `states` is written where a step needs it.
         let mut u = [zero; NDOF];
         let mut v = [zero; NDOF];
         let mut a = [zero; NDOF];
         self.load(&mut u, &mut v, &mut a, states);
+        let full: u8 = 0b1111;
         let mut live = [false; LANES];
         live[..n].fill(true);
+        let mut live_bits: u8 = (1u8 << n) - 1;
+        // Steps every live lane took in the kernel with one iteration (counted at the end).
+        let mut common_steps = 0u64;
         let mut kernel_steps = [0u64; LANES];
         let mut iterations = [0u64; LANES];
-        let mut max_iters = [0u32; LANES];
-        let (vdt, vh2, vck, vcg) = (splat(dt), splat(self.half_dt2), splat(self.ck), splat(self.cg));
+        let mut max_iters = [1u32; LANES];
+        let (mut last_drive, mut last_back): (u8, u8) = (0, 0);
+        for l in 0..n {
+            match last[l] {
+                Contact::Drive => last_drive |= 1 << l,
+                Contact::Back => last_back |= 1 << l,
+                Contact::Separated => {}
+            }
+        }
+        let (vdt, vh2, vck, vcg) = (
+            splat(dt),
+            splat(self.half_dt2),
+            splat(self.ck),
+            splat(self.cg),
+        );
         let mut weights = [zero; NDOF];
         for i in 0..NDOF {
             weights[i] = from_lanes(self.k.weights[i]);
         }
         let x_limit = from_lanes(self.k.x_limit);
+        let vlim = splat(lim);
         for step in 0..n_steps {
             let m = step + 1;
-            let mut up = u;
-            let mut vp = v;
+            let (u0, v0, a0) = (u, v, a);
+            let mut u1 = u;
+            let mut v1 = v;
+            let mut a1 = a;
             for i in 0..NDOF {
-                up[i] = fma(vh2, a[i], fma(vdt, v[i], u[i]));
-                vp[i] = fma(vdt, a[i], v[i]);
+                u1[i] = fma(vh2, a[i], fma(vdt, v[i], u[i]));
+                v1[i] = fma(vdt, a[i], v[i]);
             }
-            let (mut lin, ok0) = self.eval(&up, m);
-            let (mut u1, mut v1, mut a1) = (up, vp, a);
-            let mut ok = bits(ok0);
-            let mut active = ok;
-            let mut contact = [Contact::Separated; LANES];
-            let mut hs = [0.0; LANES];
+            let mut ok = full;
+            let mut active = full;
+            let mut drive_bits: u8 = 0;
+            let mut hv = zero;
+            let mut it = 0u32;
             let mut iters = [0u32; LANES];
-            for it in 1..=max_iter {
+            loop {
+                it += 1;
+                let (lin, okm) = self.eval(&u1, m);
+                let bad = active & !bits(okm);
+                ok &= !bad;
+                active &= !bad;
+                if active == 0 {
+                    break;
+                }
                 let (x, drive, h) = self.iteration(&lin, &u1, &v1, &a1);
                 let mut conv = all_true();
                 let mut fin = all_true();
@@ -866,66 +963,68 @@ impl<'a, 'b> Batch<'a, 'b> {
                     conv = and(conv, le(abs(mul(x[i], weights[i])), x_limit));
                     fin = and(fin, finite(x[i]));
                 }
-                let act = mask_from([
-                    active & 1 == 1,
-                    active >> 1 & 1 == 1,
-                    active >> 2 & 1 == 1,
-                    active >> 3 & 1 == 1,
-                ]);
+                let act = MASKS[active as usize];
+                let act = _mm256_castsi256_pd(_mm256_set_epi64x(act[3], act[2], act[1], act[0]));
                 for i in 0..NDOF {
                     u1[i] = select(act, fma(vck, x[i], u1[i]), u1[i]);
                     v1[i] = select(act, fma(vcg, x[i], v1[i]), v1[i]);
                     a1[i] = select(act, add(a1[i], x[i]), a1[i]);
                 }
-                let (drive, h) = (bits(drive), lanes(h));
-                let (conv, fin) = (bits(conv), bits(fin));
-                for l in 0..LANES {
-                    if active >> l & 1 == 1 {
-                        contact[l] = if drive >> l & 1 == 1 {
-                            Contact::Drive
-                        } else {
-                            Contact::Separated
-                        };
-                        hs[l] = h[l];
-                        iters[l] = it;
+                hv = select(act, h, hv);
+                drive_bits = (drive_bits & !active) | (bits(drive) & active);
+                if it > 1 {
+                    for (l, c) in iters.iter_mut().enumerate() {
+                        if active >> l & 1 == 1 {
+                            *c = it;
+                        }
                     }
                 }
-                let failed = active & !conv & (!fin | if it == max_iter { 0b1111 } else { 0 });
+                let (conv, fin) = (bits(conv), bits(fin));
+                let stop = if it >= max_iter { full } else { 0 };
+                let failed = active & !conv & (!fin | stop);
                 ok &= !failed;
                 active &= !conv & !failed;
                 if active == 0 {
                     break;
                 }
-                let (lin2, ok2) = self.eval(&u1, m);
-                lin = lin2;
-                let bad = active & !bits(ok2);
-                ok &= !bad;
-                active &= !bad;
             }
             u = u1;
             v = v1;
             a = a1;
-            let mut ua = [[0.0; LANES]; NDOF];
-            let mut va = [[0.0; LANES]; NDOF];
-            let mut aa = [[0.0; LANES]; NDOF];
-            for i in 0..NDOF {
-                ua[i] = lanes(u[i]);
-                va[i] = lanes(v[i]);
-                aa[i] = lanes(a[i]);
-            }
-            for l in 0..n {
-                if !live[l] {
-                    continue;
+            let ok_live = ok & live_bits;
+            if ok_live == live_bits && it == 1 {
+                common_steps += 1;
+            } else {
+                for l in 0..n {
+                    if live[l] && ok >> l & 1 == 1 {
+                        kernel_steps[l] += 1;
+                        let k = iters[l].max(1);
+                        iterations[l] += k as u64;
+                        max_iters[l] = max_iters[l].max(k);
+                    }
                 }
-                if ok >> l & 1 == 1 {
-                    kernel_steps[l] += 1;
-                    iterations[l] += iters[l] as u64;
-                    max_iters[l] = max_iters[l].max(iters[l]);
-                } else {
-                    // The reference stepper takes this lane's step from its old state.
-                    let (su, sv, sa) = &states[l];
+            }
+            let mut fell_back = false;
+            let mut hs = lanes(hv);
+            let mut back_bits: u8 = 0;
+            if ok_live != live_bits {
+                // The reference stepper takes these lanes' steps from their old state.
+                let (mut ua, mut va, mut aa) = ([[0.0; LANES]; NDOF], [[0.0; LANES]; NDOF], [[0.0; LANES]; NDOF]);
+                for i in 0..NDOF {
+                    ua[i] = lanes(u[i]);
+                    va[i] = lanes(v[i]);
+                    aa[i] = lanes(a[i]);
+                }
+                let (u0a, v0a, a0a) = (u0.map(lanes_plain), v0.map(lanes_plain), a0.map(lanes_plain));
+                for l in 0..n {
+                    if !live[l] || ok >> l & 1 == 1 {
+                        continue;
+                    }
+                    let su: Vec6 = std::array::from_fn(|i| u0a[i][l]);
+                    let sv: Vec6 = std::array::from_fn(|i| v0a[i][l]);
+                    let sa: Vec6 = std::array::from_fn(|i| a0a[i][l]);
                     let t0 = step as f64 * dt;
-                    match steppers[l].step(t0, m as f64 * dt - t0, su, sv, sa, m) {
+                    match steppers[l].step(t0, m as f64 * dt - t0, &su, &sv, &sa, m) {
                         Ok(out) => {
                             stats[l].newton_iterations += out.iters as u64;
                             stats[l].max_newton_iterations =
@@ -935,72 +1034,147 @@ impl<'a, 'b> Batch<'a, 'b> {
                                 va[i][l] = out.v[i];
                                 aa[i][l] = out.a[i];
                             }
-                            contact[l] = out.ms.contact;
                             hs[l] = out.ms.h;
+                            match out.ms.contact {
+                                Contact::Drive => drive_bits |= 1 << l,
+                                Contact::Separated => drive_bits &= !(1 << l),
+                                Contact::Back => {
+                                    drive_bits &= !(1 << l);
+                                    back_bits |= 1 << l;
+                                }
+                            }
                         }
                         Err(e) => {
                             results[l] = Err(e);
                             live[l] = false;
-                            continue;
+                            live_bits &= !(1 << l);
                         }
                     }
                 }
-                let ul: Vec6 = std::array::from_fn(|i| ua[i][l]);
-                let vl: Vec6 = std::array::from_fn(|i| va[i][l]);
-                let al: Vec6 = std::array::from_fn(|i| aa[i][l]);
-                states[l] = (ul, vl, al);
-                if ul[0].abs() > lim
-                    || ul[1].abs() > lim
-                    || ul[3].abs() > lim
-                    || ul[4].abs() > lim
-                    || hs[l].abs() > lim
-                {
-                    results[l] = Err(Error::Integration {
-                        reason: format!(
-                            "runaway: a displacement or the mesh deflection exceeds {lim:e} m"
-                        ),
-                        time: m as f64 * dt,
-                        step: m,
-                        state: ul,
-                    });
-                    live[l] = false;
-                    continue;
+                for i in 0..NDOF {
+                    u[i] = from_lanes(ua[i]);
+                    v[i] = from_lanes(va[i]);
+                    a[i] = from_lanes(aa[i]);
                 }
-                count_contact(&mut stats[l], &mut last[l], contact[l]);
-                stats[l].steps = m;
-                if rec_every > 0 && m % rec_every == 0 {
-                    let model = self.lanes[l].model;
-                    if let Err(e) = record(model, m as f64 * dt, &ul, &vl, &mut stats[l], sinks[l])
+                fell_back = true;
+            }
+            // Runaway: |x|, |y| of both gears and |h| against the limit, all lanes at once.
+            let mut big = gt(abs(hv), vlim);
+            for i in [0, 1, 3, 4] {
+                big = _mm256_or_pd(big, gt(abs(u[i]), vlim));
+            }
+            let mut runaway = bits(big) & live_bits;
+            if fell_back {
+                // A fallback lane's h is the reference stepper's.
+                runaway = 0;
+                let ua: [[f64; LANES]; NDOF] = u.map(lanes_plain);
+                for l in 0..n {
+                    if live[l]
+                        && ([0, 1, 3, 4].iter().any(|&i| ua[i][l].abs() > lim) || hs[l].abs() > lim)
                     {
-                        results[l] = Err(e);
-                        live[l] = false;
-                        continue;
+                        runaway |= 1 << l;
                     }
                 }
-                if prog_every > 0 && m % prog_every == 0 {
-                    sinks[l].progress(m, n_steps);
+            }
+            let contact_changed = ((drive_bits ^ last_drive) | (back_bits ^ last_back)) & live_bits;
+            let record_now = rec_every > 0 && m % rec_every == 0;
+            let progress_now = prog_every > 0 && m % prog_every == 0;
+            if runaway | contact_changed != 0 || record_now || progress_now || fell_back {
+                let ua: [[f64; LANES]; NDOF] = u.map(lanes_plain);
+                let va: [[f64; LANES]; NDOF] = v.map(lanes_plain);
+                for l in 0..n {
+                    if !live[l] {
+                        continue;
+                    }
+                    let ul: Vec6 = std::array::from_fn(|i| ua[i][l]);
+                    if runaway >> l & 1 == 1 {
+                        results[l] = Err(Error::Integration {
+                            reason: format!(
+                                "runaway: a displacement or the mesh deflection exceeds {lim:e} m"
+                            ),
+                            time: m as f64 * dt,
+                            step: m,
+                            state: ul,
+                        });
+                        live[l] = false;
+                        live_bits &= !(1 << l);
+                        stats[l].steps = m;
+                        continue;
+                    }
+                    if contact_changed >> l & 1 == 1 {
+                        let now = if back_bits >> l & 1 == 1 {
+                            Contact::Back
+                        } else if drive_bits >> l & 1 == 1 {
+                            Contact::Drive
+                        } else {
+                            Contact::Separated
+                        };
+                        count_contact(&mut stats[l], &mut last[l], now);
+                    }
+                    if record_now {
+                        let vl: Vec6 = std::array::from_fn(|i| va[i][l]);
+                        let model = self.lanes[l].model;
+                        if let Err(e) = record(model, m as f64 * dt, &ul, &vl, &mut stats[l], sinks[l]) {
+                            results[l] = Err(e);
+                            live[l] = false;
+                            live_bits &= !(1 << l);
+                            stats[l].steps = m;
+                            continue;
+                        }
+                    }
+                    if progress_now {
+                        sinks[l].progress(m, n_steps);
+                    }
                 }
             }
-            // Every lane restarts from its simulation's state (a fallback
-            // replaced some); lanes of finished simulations are parked.
-            if live[..n].iter().any(|x| !x) {
-                let Some(src) = (0..n).find(|&l| live[l]) else {
+            last_drive = drive_bits;
+            last_back = back_bits;
+            if live_bits != (1u8 << n) - 1 || fell_back {
+                // Lanes of finished simulations are parked on a live one.
+                if live_bits == 0 {
                     break;
-                };
+                }
+                let src = live_bits.trailing_zeros() as usize;
                 for l in 0..LANES {
                     if (l < n && !live[l]) || (l >= n && !live[self.source[l]]) {
                         self.park(l, src);
                     }
                 }
-            }
-            if ok & 0b1111 != 0b1111 || live[..n].iter().any(|x| !x) {
+                // Every lane restarts from its simulation's state.
+                let (ua, va, aa) = (u.map(lanes_plain), v.map(lanes_plain), a.map(lanes_plain));
+                for l in 0..n {
+                    if live[l] {
+                        states[l] = (
+                            std::array::from_fn(|i| ua[i][l]),
+                            std::array::from_fn(|i| va[i][l]),
+                            std::array::from_fn(|i| aa[i][l]),
+                        );
+                    }
+                }
                 self.load(&mut u, &mut v, &mut a, states);
             }
         }
+        let (ua, va, aa) = (u.map(lanes_plain), v.map(lanes_plain), a.map(lanes_plain));
         for l in 0..n {
+            if live[l] {
+                states[l] = (
+                    std::array::from_fn(|i| ua[i][l]),
+                    std::array::from_fn(|i| va[i][l]),
+                    std::array::from_fn(|i| aa[i][l]),
+                );
+                stats[l].steps = n_steps;
+                kernel_steps[l] += common_steps;
+                iterations[l] += common_steps;
+            } else {
+                // A lane that stopped took its kernel steps before it stopped.
+                kernel_steps[l] += common_steps.min(stats[l].steps);
+                iterations[l] += common_steps.min(stats[l].steps);
+            }
             stats[l].kernel_steps += kernel_steps[l];
             stats[l].newton_iterations += iterations[l];
-            stats[l].max_newton_iterations = stats[l].max_newton_iterations.max(max_iters[l]);
+            if kernel_steps[l] > 0 {
+                stats[l].max_newton_iterations = stats[l].max_newton_iterations.max(max_iters[l]);
+            }
         }
     }
 
@@ -1035,6 +1209,15 @@ impl<'a, 'b> Batch<'a, 'b> {
     fn park(&mut self, l: usize, src: usize) {
         self.source[l] = src;
         self.k.copy_lane(l, src);
+        for g in 0..2 {
+            let (rs, sv, cv) = &mut self.rot[g];
+            rs[l] = rs[src];
+            let (mut a, mut b) = (lanes_plain(*sv), lanes_plain(*cv));
+            a[l] = a[src];
+            b[l] = b[src];
+            *sv = from_lanes_plain(a);
+            *cv = from_lanes_plain(b);
+        }
         self.polys.copy_lane(l, src);
     }
 }
