@@ -3,7 +3,8 @@
 use anyhow::Result;
 use geardyn::analysis::paper::{reproduce, PaperOptions, SpectralRun};
 use geardyn::integrate::{
-    simulate, static_equilibrium, Adaptive, InitialCondition, Record, RecordSink, Settings,
+    simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
+    RecordSink, Settings,
 };
 use geardyn::model::{GearPairModel, MeshLaw};
 use geardyn::presets::paper_system;
@@ -29,6 +30,7 @@ fn ns_per_step(
     steps: u64,
     record_every: u64,
     repeats: usize,
+    kernel: Kernel,
 ) -> Result<f64> {
     let m = GearPairModel::new(paper_system(sim, law))?;
     let u = static_equilibrium(&m)?;
@@ -36,6 +38,7 @@ fn ns_per_step(
         dt: 1e-9,
         duration: steps as f64 * 1e-9,
         record_every,
+        kernel,
         ..Default::default()
     };
     let ic = InitialCondition::Given { u, v: [0.0; 6] };
@@ -43,6 +46,42 @@ fn ns_per_step(
     for _ in 0..repeats {
         let st = simulate(&m, &s, &ic, &mut Null)?;
         times.push(st.wall_time_s / st.steps as f64 * 1e9);
+    }
+    Ok(median(times))
+}
+
+/// Median ns per step and simulation of the paper's simulations 1 to 4 stepped
+/// together by `simulate_batch` (`steps` steps each, dt = 1e-9, one thread).
+fn ns_per_step_batch(law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
+    let models = (1..=4)
+        .map(|sim| GearPairModel::new(paper_system(sim, law)))
+        .collect::<geardyn::Result<Vec<_>>>()?;
+    let refs: Vec<&GearPairModel> = models.iter().collect();
+    let ics = models
+        .iter()
+        .map(|m| {
+            Ok(InitialCondition::Given {
+                u: static_equilibrium(m)?,
+                v: [0.0; 6],
+            })
+        })
+        .collect::<geardyn::Result<Vec<_>>>()?;
+    let s = Settings {
+        dt: 1e-9,
+        duration: steps as f64 * 1e-9,
+        record_every: 0,
+        ..Default::default()
+    };
+    let mut times = Vec::new();
+    for _ in 0..repeats {
+        let mut sinks = [Null, Null, Null, Null];
+        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+            sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+        let t = std::time::Instant::now();
+        for r in simulate_batch(&refs, &s, &ics, &mut dyn_sinks) {
+            r?;
+        }
+        times.push(t.elapsed().as_secs_f64() / (4 * steps) as f64 * 1e9);
     }
     Ok(median(times))
 }
@@ -59,11 +98,17 @@ fn peak_memory_kib() -> Option<u64> {
 
 /// Runs `geardyn bench`.
 pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
-    let paper = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats)?;
-    let exact = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats)?;
-    let paper_unb = ns_per_step(4, MeshLaw::Paper, steps, 0, repeats)?;
-    let exact_unb = ns_per_step(4, MeshLaw::Exact, steps, 0, repeats)?;
-    let exact_rec = ns_per_step(1, MeshLaw::Exact, steps, 1, repeats)?;
+    let k = Kernel::Specialised;
+    let paper = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, k)?;
+    let exact = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, k)?;
+    let paper_unb = ns_per_step(4, MeshLaw::Paper, steps, 0, repeats, k)?;
+    let exact_unb = ns_per_step(4, MeshLaw::Exact, steps, 0, repeats, k)?;
+    let exact_rec = ns_per_step(1, MeshLaw::Exact, steps, 1, repeats, k)?;
+    let r = Kernel::Reference;
+    let paper_ref = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, r)?;
+    let exact_ref = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, r)?;
+    let paper_batch = ns_per_step_batch(MeshLaw::Paper, steps, repeats)?;
+    let exact_batch = ns_per_step_batch(MeshLaw::Exact, steps, repeats)?;
     let mut repro = Vec::new();
     for threads in [1usize, 2] {
         let opts = PaperOptions {
@@ -98,6 +143,10 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         "ns_per_step_paper_form_unbalance": paper_unb,
         "ns_per_step_exact_form_unbalance": exact_unb,
         "ns_per_step_exact_form_recording_every_step": exact_rec,
+        "ns_per_step_paper_form_reference_stepper": paper_ref,
+        "ns_per_step_exact_form_reference_stepper": exact_ref,
+        "ns_per_step_paper_form_batch_of_4_sims_1_to_4": paper_batch,
+        "ns_per_step_exact_form_batch_of_4_sims_1_to_4": exact_batch,
         "recording_cost_ns_per_record": exact_rec - exact,
         "steps_per_measurement": steps,
         "repeats": repeats,
@@ -116,6 +165,14 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         println!(
             "| ns per record (exact form, recording every step) | {:.1} |",
             exact_rec - exact
+        );
+        println!("| ns per step, paper form, reference stepper | {paper_ref:.1} |");
+        println!("| ns per step, exact form, reference stepper | {exact_ref:.1} |");
+        println!(
+            "| ns per step and simulation, paper form, sims 1-4 as one batch | {paper_batch:.1} |"
+        );
+        println!(
+            "| ns per step and simulation, exact form, sims 1-4 as one batch | {exact_batch:.1} |"
         );
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");

@@ -1,6 +1,6 @@
-//! ns per step of the paper's simulations 1 to 4 (dt = 1e-9, 200,000 steps
-//! each), one by one and as one batch of four:
-//! `cargo run --release -p geardyn --example batch_speed -- [paper|exact]`.
+//! ns per step of four of the paper's simulations (1 to 4 unless given; dt =
+//! 1e-9, 200,000 steps each), one by one and as one batch of four:
+//! `cargo run --release -p geardyn --example batch_speed -- [paper|exact] [1,2,3,4]`.
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -19,9 +19,13 @@ fn main() {
     } else {
         MeshLaw::Paper
     };
-    let sims: Vec<usize> = std::env::args().nth(2).map(|s| s.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![1, 2, 3, 4]);
-    let models: Vec<GearPairModel> = sims.iter().map(|&s| s)
-        .map(|s| GearPairModel::new(paper_system(s, law)).unwrap())
+    let sims: Vec<usize> = std::env::args()
+        .nth(2)
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or(vec![1, 2, 3, 4]);
+    let models: Vec<GearPairModel> = sims
+        .iter()
+        .map(|&s| GearPairModel::new(paper_system(s, law)).unwrap())
         .collect();
     let steps = 200_000u64;
     let s = Settings {

@@ -772,7 +772,11 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
         (MeshLaw::Paper, 1e-7, 2e-3),
         (MeshLaw::Exact, 1e-7, 2e-3),
     ] {
-        let mut models: Vec<GearPairModel> = (1..=8).map(|s| model(paper_system(s, law))).collect();
+        // Batches [1-4], [5-8] and [5, 6, kicked] (one lane left empty).
+        let mut models: Vec<GearPairModel> = (1..=8)
+            .chain([5, 6])
+            .map(|s| model(paper_system(s, law)))
+            .collect();
         let mut k = kick.clone();
         k.mesh_law = law;
         models.push(model(k));
@@ -782,8 +786,8 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
             record_every: 7,
             ..Default::default()
         };
-        let mut ics = vec![InitialCondition::StaticEquilibrium; 8];
-        let u0 = static_equilibrium(&models[8]).unwrap();
+        let mut ics = vec![InitialCondition::StaticEquilibrium; 10];
+        let u0 = static_equilibrium(&models[10]).unwrap();
         ics.push(InitialCondition::Given {
             u: u0,
             v: [0.0, 0.0, -40.0, 0.0, 0.0, 0.0],
@@ -803,12 +807,18 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
             let b = b.as_ref().unwrap();
             assert_eq!(&sinks[i], rec, "{law:?} dt {dt}: model {i}");
             assert_eq!(st.steps, b.steps);
-            assert_eq!(st.kernel_steps, b.kernel_steps, "{law:?} dt {dt}: model {i}");
+            assert_eq!(
+                st.kernel_steps, b.kernel_steps,
+                "{law:?} dt {dt}: model {i}"
+            );
             assert_eq!(st.newton_iterations, b.newton_iterations);
             assert_eq!(st.contact_losses, b.contact_losses);
             assert!(b.kernel_steps > 0);
         }
-        let losses = batched[8].as_ref().unwrap().contact_losses;
-        assert!(losses > 0, "{law:?} dt {dt}: the kicked case never lost contact");
+        let losses = batched[10].as_ref().unwrap().contact_losses;
+        assert!(
+            losses > 0,
+            "{law:?} dt {dt}: the kicked case never lost contact"
+        );
     }
 }

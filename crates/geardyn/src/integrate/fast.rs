@@ -348,6 +348,9 @@ pub(super) struct FastNewmark<'a> {
     stiff: Stiff,
     /// Newton stops when |x_i w_i| <= tol / (beta dt^2) for every i.
     x_limit: f64,
+    /// Per gear with equal x and y diagonal terms, 1 / (d_th - me^2 / d_x): the
+    /// Schur complement of the arrow block does not depend on the angle then.
+    schur_inv_const: [Option<f64>; 2],
     max_iter: u32,
 }
 
@@ -433,7 +436,14 @@ impl<'a> FastNewmark<'a> {
             _ => Stiff::Other(ms.clone()),
         };
         let me = model.unbalance_moments();
+        let schur_inv_const = [0, 1].map(|i| {
+            let o = 3 * i;
+            (dinv[o] == dinv[o + 1]).then(|| {
+                1.0 / (mass[o + 2] + ck * ks[o + 2] + cg * cs[o + 2] - me[i] * me[i] * dinv[o])
+            })
+        });
         Some(FastNewmark {
+            schur_inv_const,
             model,
             paper: p.mesh_law == MeshLaw::Paper,
             unbalance: me != [0.0; 2],
@@ -597,10 +607,17 @@ impl<'a> FastNewmark<'a> {
                 let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
                 lin.trig[i] = (s, c);
                 let (pp, qq) = (-self.me[i] * s, self.me[i] * c);
-                let schur = self.mass[o + 2] + self.ck * self.ks[o + 2] + self.cg * self.cs[o + 2]
-                    - pp * pp * self.dinv[o]
-                    - qq * qq * self.dinv[o + 1];
-                lin.schur_inv[i] = 1.0 / schur;
+                lin.schur_inv[i] = match self.schur_inv_const[i] {
+                    // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
+                    Some(c) => c,
+                    None => {
+                        let schur =
+                            self.mass[o + 2] + self.ck * self.ks[o + 2] + self.cg * self.cs[o + 2]
+                                - pp * pp * self.dinv[o]
+                                - qq * qq * self.dinv[o + 1];
+                        1.0 / schur
+                    }
+                };
             }
             lin.ag = self.arrow(&lin, &g);
         } else {

@@ -752,9 +752,9 @@ pub fn simulate(
 
 /// Integrates several models with the same settings, each from its own
 /// initial condition into its own sink, as [`simulate`] does one by one; with
-/// fixed Newmark steps they are stepped four at a time, one per SIMD lane of
-/// the specialised kernel (a lane's results equal those of [`simulate`] on the
-/// same processor). Each result is that model's own; a failing model does not
+/// fixed Newmark steps, on a processor with AVX2 and FMA, groups of three or
+/// four are stepped together, one per SIMD lane of the specialised kernel (a
+/// lane's results equal those of [`simulate`] bit for bit). Each result is that model's own; a failing model does not
 /// stop the others. The wall time of a batch is reported for each of its models.
 pub fn simulate_batch(
     models: &[&GearPairModel],
@@ -767,7 +767,11 @@ pub fn simulate_batch(
         let e = || {
             Error::invalid(
                 "simulate_batch",
-                format!("{n} models, {} initial conditions, {} sinks", ics.len(), sinks.len()),
+                format!(
+                    "{n} models, {} initial conditions, {} sinks",
+                    ics.len(),
+                    sinks.len()
+                ),
                 "one initial condition and one sink per model",
                 "equal lengths",
             )
@@ -806,78 +810,77 @@ fn simulate_chunk(
     };
     #[cfg(not(target_arch = "x86_64"))]
     return one_by_one(sinks);
+    // A batch costs about as much per step as four single runs on a processor
+    // whose vector units split 256-bit operations, so it pays from three models.
+    #[cfg(target_arch = "x86_64")]
+    if models.len() < 3 {
+        return one_by_one(sinks);
+    }
     #[cfg(target_arch = "x86_64")]
     {
-    let clock = Instant::now();
-    let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
-    let mut lanes = Vec::new();
-    for (m, st) in models.iter().zip(&steppers) {
-        match fast::FastNewmark::new(m, settings, st) {
-            Some(k) => lanes.push(k),
-            None => return one_by_one(sinks),
-        }
-    }
-    let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
-        return one_by_one(sinks);
-    };
-    // Initial states; a model that cannot start gets its error now and the
-    // whole chunk goes one by one (rare: it only happens for bad inputs).
-    let mut states = Vec::new();
-    let mut last = Vec::new();
-    for (i, m) in models.iter().enumerate() {
-        let start = initial_state(m, &ics[i]).and_then(|(u, v)| {
-            let a = steppers[i].acceleration(0.0, &u, &v, 0)?;
-            Ok((u, v, a))
-        });
-        match start {
-            Ok(s) => {
-                last.push(m.mesh_state(0.0, &s.0, &s.1, None).contact);
-                states.push(s);
-            }
-            Err(_) => {
-                drop(batch);
-                return one_by_one(sinks);
+        let clock = Instant::now();
+        let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
+        let mut lanes = Vec::new();
+        for (m, st) in models.iter().zip(&steppers) {
+            match fast::FastNewmark::new(m, settings, st) {
+                Some(k) => lanes.push(k),
+                None => return one_by_one(sinks),
             }
         }
-    }
-    let n_steps = settings.steps();
-    let mut stats = vec![Stats::default(); models.len()];
-    let mut results: Vec<Result<()>> = (0..models.len()).map(|_| Ok(())).collect();
-    for (i, m) in models.iter().enumerate() {
-        if settings.record_every > 0 {
-            let (u, v, _) = states[i];
-            if let Err(e) = record(m, 0.0, &u, &v, &mut stats[i], &mut *sinks[i]) {
-                results[i] = Err(e);
+        let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
+            return one_by_one(sinks);
+        };
+        // Initial states; a model that cannot start gets its error now and the
+        // whole chunk goes one by one (rare: it only happens for bad inputs).
+        let mut states = Vec::new();
+        let mut last = Vec::new();
+        for (i, m) in models.iter().enumerate() {
+            let start = initial_state(m, &ics[i]).and_then(|(u, v)| {
+                let a = steppers[i].acceleration(0.0, &u, &v, 0)?;
+                Ok((u, v, a))
+            });
+            match start {
+                Ok(s) => {
+                    last.push(m.mesh_state(0.0, &s.0, &s.1, None).contact);
+                    states.push(s);
+                }
+                Err(_) => return one_by_one(sinks),
             }
         }
-    }
-    if results.iter().any(|r| r.is_err()) {
-        drop(batch);
-        return one_by_one(sinks);
-    }
-    batch.run(
-        settings,
-        &steppers,
-        &mut states,
-        &mut stats,
-        &mut last,
-        sinks,
-        &mut results,
-        n_steps,
-    );
-    let wall = clock.elapsed().as_secs_f64();
-    results
-        .into_iter()
-        .zip(stats)
-        .zip(sinks.iter_mut())
-        .map(|((r, mut st), sink)| {
-            r.map(|()| {
-                sink.progress(n_steps, n_steps);
-                st.wall_time_s = wall;
-                st
+        let n_steps = settings.steps();
+        let mut stats = vec![Stats::default(); models.len()];
+        let mut results: Vec<Result<()>> = (0..models.len()).map(|_| Ok(())).collect();
+        for (i, m) in models.iter().enumerate() {
+            if settings.record_every > 0 {
+                let (u, v, _) = states[i];
+                if let Err(e) = record(m, 0.0, &u, &v, &mut stats[i], &mut *sinks[i]) {
+                    results[i] = Err(e);
+                }
+            }
+        }
+        batch.run(
+            settings,
+            &steppers,
+            &mut states,
+            &mut stats,
+            &mut last,
+            sinks,
+            &mut results,
+            n_steps,
+        );
+        let wall = clock.elapsed().as_secs_f64();
+        results
+            .into_iter()
+            .zip(stats)
+            .zip(sinks.iter_mut())
+            .map(|((r, mut st), sink)| {
+                r.map(|()| {
+                    sink.progress(n_steps, n_steps);
+                    st.wall_time_s = wall;
+                    st
+                })
             })
-        })
-        .collect()
+            .collect()
     }
 }
 

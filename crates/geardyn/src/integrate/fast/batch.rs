@@ -2,14 +2,17 @@
 //!
 //! Every lane does exactly the arithmetic of the scalar kernel (the same
 //! operations in the same order, so a lane's results equal the scalar
-//! kernel's bit for bit where the kernel takes the step); the four lanes sit
-//! side by side in `[f64; 4]` arrays, which the compiler turns into 256-bit
-//! vector instructions in the FMA copy of the loop. The series of the small
-//! angles are taken without a branch, so a lane whose angles leave their range
-//! is handed over like any other step the kernel cannot take: that lane's step
-//! is then taken by its reference stepper, the other lanes go on.
+//! kernel's bit for bit, test `batched_runs_equal_single_runs_bit_for_bit`);
+//! the four lanes sit side by side in AVX2 registers (`__m256d`) and every
+//! operation is an AVX2 or FMA intrinsic; table lookups load each lane's
+//! interval and transpose. A lane the kernel cannot step (coast-side contact, a
+//! second Newton iteration that fails) is handed to its reference stepper for
+//! that step, as the scalar kernel does; the other lanes go on.
 
-use super::{FastNewmark, LocalPoly, Polys, Rotor, Stiff, RESYNC, BACK_MARGIN, DEG, EX_HALF_WIDTH, SIGMA_HALF_WIDTH};
+use super::{
+    FastNewmark, LocalPoly, Polys, Rotor, Stiff, BACK_MARGIN, DEG, EX_HALF_WIDTH, RESYNC,
+    SIGMA_HALF_WIDTH,
+};
 use crate::error::{Error, Result};
 use crate::fastmath::SMALL;
 use crate::integrate::{count_contact, record, RecordSink, Settings, Stats, Stepper};
@@ -200,7 +203,8 @@ fn table(t: &UniformTable, x: V) -> V {
     fma(fma(fma(c3, u, c2), u, c1), u, c0)
 }
 
-/// The series of [`crate::fastmath::atan_by`] without its branch.
+/// [`crate::fastmath::atan_by`] in four lanes: the series, and the library
+/// function in the lanes outside its range (as the scalar branch).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn atan(t: V) -> V {
@@ -208,10 +212,22 @@ fn atan(t: V) -> V {
     let p = fma(neg(t2), splat(1.0 / 7.0), splat(1.0 / 5.0));
     let p = fma(neg(t2), p, splat(1.0 / 3.0));
     let p = fma(neg(t2), p, splat(1.0));
-    mul(t, p)
+    let r = mul(t, p);
+    let inside = bits(small(t));
+    if inside == 0b1111 {
+        return r;
+    }
+    let (tl, mut rl) = (lanes(t), lanes(r));
+    for l in 0..LANES {
+        if inside >> l & 1 == 0 {
+            rl[l] = tl[l].atan();
+        }
+    }
+    from_lanes(rl)
 }
 
-/// The series of [`crate::fastmath::sin_cos_by`] without its branch.
+/// [`crate::fastmath::sin_cos_by`] in four lanes (series, or the library
+/// function outside its range, as the scalar branch).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn sin_cos(d: V) -> (V, V) {
@@ -224,7 +240,18 @@ fn sin_cos(d: V) -> (V, V) {
     let c = fma(m, c, splat(1.0 / 24.0));
     let c = fma(m, c, splat(0.5));
     let c = fma(m, c, splat(1.0));
-    (mul(d, s), c)
+    let (s, c) = (mul(d, s), c);
+    let inside = bits(small(d));
+    if inside == 0b1111 {
+        return (s, c);
+    }
+    let (dl, mut sl, mut cl) = (lanes(d), lanes(s), lanes(c));
+    for l in 0..LANES {
+        if inside >> l & 1 == 0 {
+            (sl[l], cl[l]) = dl[l].sin_cos();
+        }
+    }
+    (from_lanes(sl), from_lanes(cl))
 }
 
 /// A local polynomial per lane.
@@ -401,6 +428,8 @@ pub(in crate::integrate) struct Batch<'a, 'b> {
     /// recomputations) and their current (sin, cos), advanced together.
     rot_index: u64,
     rot: [([Rotor; LANES], V, V); 2],
+    /// Per gear, the lanes' constant 1 / Schur complement where every lane has one.
+    schur_inv_const: [Option<[f64; LANES]>; 2],
 }
 
 impl<'a, 'b> Batch<'a, 'b> {
@@ -487,7 +516,14 @@ impl<'a, 'b> Batch<'a, 'b> {
                 from_lanes_plain(std::array::from_fn(|l| r[l].cos)),
             )
         };
+        let schur_inv_const = [0, 1].map(|i| {
+            let c: Vec<f64> = (0..LANES)
+                .filter_map(|l| lanes[l.min(lanes.len() - 1)].schur_inv_const[i])
+                .collect();
+            (c.len() == LANES).then(|| std::array::from_fn(|l| c[l]))
+        });
         Some(Batch {
+            schur_inv_const,
             rot_index: lanes[0].rotors[0].index,
             rot: [start(0), start(1)],
             source: std::array::from_fn(|l| l.min(lanes.len() - 1)),
@@ -507,9 +543,14 @@ impl<'a, 'b> Batch<'a, 'b> {
     /// Re-fits the polynomials of the lanes whose state left their interval;
     /// false for a lane whose state is out of all range.
     #[inline(never)]
-    fn refit(&mut self, sigma: [f64; LANES], ex: [f64; LANES]) -> [bool; LANES] {
+    fn refit(&mut self, sigma: [f64; LANES], ex: [f64; LANES], active: u8) -> [bool; LANES] {
         let mut ok = [true; LANES];
         for l in 0..LANES {
+            // Only lanes still iterating: a lane that has converged must not
+            // re-fit at a state its scalar kernel never evaluates.
+            if active >> l & 1 == 0 {
+                continue;
+            }
             let ds = sigma[l] - self.polys.sigma_c[l];
             let de = ex[l] - self.polys.ex_c[l];
             if !(ds.abs() <= SIGMA_HALF_WIDTH && de.abs() <= EX_HALF_WIDTH) {
@@ -529,7 +570,7 @@ impl<'a, 'b> Batch<'a, 'b> {
     /// the lanes the kernel can step (the scalar kernel's `eval`, lane by lane).
     #[inline]
     #[target_feature(enable = "avx2,fma")]
-    fn eval(&mut self, q: &[V; NDOF], m: u64) -> (LinV, Mask) {
+    fn eval(&mut self, q: &[V; NDOF], m: u64, active: u8) -> (LinV, Mask) {
         let k0 = &self.lanes[0];
         let sh = k0.shape;
         let [rb0, rb1] = k0.rb;
@@ -547,17 +588,15 @@ impl<'a, 'b> Batch<'a, 'b> {
         );
         let mut ok = all_true();
         if bits(inside) != 0b1111 {
-            ok = mask_from(self.refit(lanes(sigma), lanes(ex)));
+            ok = mask_from(self.refit(lanes(sigma), lanes(ex), active));
             ds = sub(sigma, from_lanes(self.polys.sigma_c));
             de = sub(ex, from_lanes(self.polys.ex_c));
         }
         let p = &self.polys.p;
         let da = p[DALPHA].eval(ds);
         let tb = mul(ey, p[R1].eval(de));
-        ok = and(ok, small(tb));
         let beta = atan(tb);
         let dpsi = sub(da, beta);
-        ok = and(ok, small(dpsi));
         let (sd, cd) = sin_cos(dpsi);
         let (sa0, ca0) = (splat(sh.sin_a0), splat(sh.cos_a0));
         let sp = fma(sa0, cd, mul(ca0, sd));
@@ -577,7 +616,6 @@ impl<'a, 'b> Batch<'a, 'b> {
             let dx = sub(q[0], q[3]);
             let dy = sub(q[1], q[4]);
             let dte = fma(dx, sp, fma(dy, cp, rot_e));
-            ok = and(ok, small(da));
             let (sb, cb) = sin_cos(beta);
             let (sda, cda) = sin_cos(da);
             let sa = fma(sa0, cda, mul(ca0, sda));
@@ -640,7 +678,6 @@ impl<'a, 'b> Batch<'a, 'b> {
             for i in 0..2 {
                 let o = 3 * i;
                 let (sn, cn) = self.rotor(i, m);
-                ok = and(ok, small(q[o + 2]));
                 let (sf, cf) = sin_cos(q[o + 2]);
                 // As the scalar kernel: products, then the sum.
                 let s = add(mul(sn, cf), mul(cn, sf));
@@ -649,18 +686,23 @@ impl<'a, 'b> Batch<'a, 'b> {
                 let me = from_lanes(self.k.me[i]);
                 let pp = mul(neg(me), s);
                 let qq = mul(me, cc);
-                let d = add(
-                    add(
-                        from_lanes(self.k.mass[o + 2]),
-                        mul(splat(self.ck), from_lanes(self.k.ks[o + 2])),
-                    ),
-                    mul(splat(self.cg), from_lanes(self.k.cs[o + 2])),
-                );
-                let schur = sub(
-                    sub(d, mul(mul(pp, pp), dinv[o])),
-                    mul(mul(qq, qq), dinv[o + 1]),
-                );
-                lin.schur_inv[i] = div(splat(1.0), schur);
+                lin.schur_inv[i] = match self.schur_inv_const[i] {
+                    Some(c) => from_lanes(c),
+                    None => {
+                        let d = add(
+                            add(
+                                from_lanes(self.k.mass[o + 2]),
+                                mul(splat(self.ck), from_lanes(self.k.ks[o + 2])),
+                            ),
+                            mul(splat(self.cg), from_lanes(self.k.cs[o + 2])),
+                        );
+                        let schur = sub(
+                            sub(d, mul(mul(pp, pp), dinv[o])),
+                            mul(mul(qq, qq), dinv[o + 1]),
+                        );
+                        div(splat(1.0), schur)
+                    }
+                };
                 ok = and(ok, finite(lin.schur_inv[i]));
             }
             lin.ag = self.arrow(&lin, &g, &dinv);
@@ -731,8 +773,14 @@ impl<'a, 'b> Batch<'a, 'b> {
             return splat(f64::NAN);
         };
         let line0 = self.lanes[0].shape.line0;
-        let x = mul(mul(splat(*pinion_base_radius), angle), splat(*inv_base_pitch));
-        let r = sub(x, _mm256_round_pd::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(x));
+        let x = mul(
+            mul(splat(*pinion_base_radius), angle),
+            splat(*inv_base_pitch),
+        );
+        let r = sub(
+            x,
+            _mm256_round_pd::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(x),
+        );
         let f = select(lt(r, splat(0.0)), add(r, splat(1.0)), r);
         let line = add(splat(line0), dline);
         let start = sub(line, splat(*gear_tip_roll));
@@ -903,9 +951,16 @@ impl<'a, 'b> Batch<'a, 'b> {
         let mut a = [zero; NDOF];
         self.load(&mut u, &mut v, &mut a, states);
         let full: u8 = 0b1111;
+        // A simulation whose first record failed does not start.
         let mut live = [false; LANES];
-        live[..n].fill(true);
-        let mut live_bits: u8 = (1u8 << n) - 1;
+        let mut live_bits: u8 = 0;
+        for l in 0..n {
+            live[l] = results[l].is_ok();
+            live_bits |= u8::from(live[l]) << l;
+        }
+        if live_bits == 0 {
+            return;
+        }
         // Steps every live lane took in the kernel with one iteration (counted at the end).
         let mut common_steps = 0u64;
         let mut kernel_steps = [0u64; LANES];
@@ -949,7 +1004,7 @@ impl<'a, 'b> Batch<'a, 'b> {
             let mut iters = [0u32; LANES];
             loop {
                 it += 1;
-                let (lin, okm) = self.eval(&u1, m);
+                let (lin, okm) = self.eval(&u1, m, active);
                 let bad = active & !bits(okm);
                 ok &= !bad;
                 active &= !bad;
@@ -1009,13 +1064,21 @@ impl<'a, 'b> Batch<'a, 'b> {
             let mut back_bits: u8 = 0;
             if ok_live != live_bits {
                 // The reference stepper takes these lanes' steps from their old state.
-                let (mut ua, mut va, mut aa) = ([[0.0; LANES]; NDOF], [[0.0; LANES]; NDOF], [[0.0; LANES]; NDOF]);
+                let (mut ua, mut va, mut aa) = (
+                    [[0.0; LANES]; NDOF],
+                    [[0.0; LANES]; NDOF],
+                    [[0.0; LANES]; NDOF],
+                );
                 for i in 0..NDOF {
                     ua[i] = lanes(u[i]);
                     va[i] = lanes(v[i]);
                     aa[i] = lanes(a[i]);
                 }
-                let (u0a, v0a, a0a) = (u0.map(lanes_plain), v0.map(lanes_plain), a0.map(lanes_plain));
+                let (u0a, v0a, a0a) = (
+                    u0.map(lanes_plain),
+                    v0.map(lanes_plain),
+                    a0.map(lanes_plain),
+                );
                 for l in 0..n {
                     if !live[l] || ok >> l & 1 == 1 {
                         continue;
@@ -1114,7 +1177,9 @@ impl<'a, 'b> Batch<'a, 'b> {
                     if record_now {
                         let vl: Vec6 = std::array::from_fn(|i| va[i][l]);
                         let model = self.lanes[l].model;
-                        if let Err(e) = record(model, m as f64 * dt, &ul, &vl, &mut stats[l], sinks[l]) {
+                        if let Err(e) =
+                            record(model, m as f64 * dt, &ul, &vl, &mut stats[l], sinks[l])
+                        {
                             results[l] = Err(e);
                             live[l] = false;
                             live_bits &= !(1 << l);
@@ -1209,6 +1274,9 @@ impl<'a, 'b> Batch<'a, 'b> {
     fn park(&mut self, l: usize, src: usize) {
         self.source[l] = src;
         self.k.copy_lane(l, src);
+        for c in self.schur_inv_const.iter_mut().flatten() {
+            c[l] = c[src];
+        }
         for g in 0..2 {
             let (rs, sv, cv) = &mut self.rot[g];
             rs[l] = rs[src];
