@@ -848,8 +848,9 @@ impl<'a> FastNewmark<'a> {
         let (u, v, a) = state;
         let dt = self.dt;
         let lim = settings.runaway_limit;
-        let rec_every = settings.record_every;
-        let prog_every = settings.progress_every;
+        // Countdowns instead of m % k (a 64-bit division per step).
+        let mut to_record = settings.record_every;
+        let mut to_progress = settings.progress_every;
         let mut fast_steps = 0u64;
         let mut max_iters = 0u32;
         for n in 0..n_steps {
@@ -900,10 +901,14 @@ impl<'a> FastNewmark<'a> {
             }
             super::count_contact(stats, last_contact, contact);
             stats.steps = m;
-            if rec_every > 0 && m % rec_every == 0 {
+            to_record = to_record.wrapping_sub(1);
+            if to_record == 0 {
+                to_record = settings.record_every;
                 super::record(self.model, m as f64 * dt, u, v, stats, sink)?;
             }
-            if prog_every > 0 && m % prog_every == 0 {
+            to_progress = to_progress.wrapping_sub(1);
+            if to_progress == 0 {
+                to_progress = settings.progress_every;
                 sink.progress(m, n_steps);
             }
         }

@@ -940,7 +940,8 @@ impl<'a, 'b> Batch<'a, 'b> {
         let n = self.lanes.len();
         let dt = self.dt;
         let lim = settings.runaway_limit;
-        let (rec_every, prog_every) = (settings.record_every, settings.progress_every);
+        // Countdowns instead of m % k (a 64-bit division per step).
+        let (mut to_record, mut to_progress) = (settings.record_every, settings.progress_every);
         let max_iter = self.lanes[0].max_iter;
         let zero = splat(0.0);
         // Lane l of the vectors holds simulation source[l]; a finished or
@@ -1140,8 +1141,16 @@ impl<'a, 'b> Batch<'a, 'b> {
                 }
             }
             let contact_changed = ((drive_bits ^ last_drive) | (back_bits ^ last_back)) & live_bits;
-            let record_now = rec_every > 0 && m % rec_every == 0;
-            let progress_now = prog_every > 0 && m % prog_every == 0;
+            to_record = to_record.wrapping_sub(1);
+            let record_now = to_record == 0;
+            if record_now {
+                to_record = settings.record_every;
+            }
+            to_progress = to_progress.wrapping_sub(1);
+            let progress_now = to_progress == 0;
+            if progress_now {
+                to_progress = settings.progress_every;
+            }
             if runaway | contact_changed != 0 || record_now || progress_now || fell_back {
                 let ua: [[f64; LANES]; NDOF] = u.map(lanes_plain);
                 let va: [[f64; LANES]; NDOF] = v.map(lanes_plain);
