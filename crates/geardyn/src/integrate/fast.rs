@@ -158,6 +158,18 @@ struct Shape {
 }
 
 impl Shape {
+    fn new(rsum: f64, d0: f64) -> Self {
+        let alpha0 = (rsum / d0).acos();
+        Shape {
+            d0,
+            rsum,
+            sin_a0: alpha0.sin(),
+            cos_a0: alpha0.cos(),
+            tan_a0: alpha0.tan(),
+            line0: (d0 * d0 - rsum * rsum).sqrt(),
+        }
+    }
+
     /// tan alpha - tan alpha_0 and tan alpha, without cancellation:
     /// tan^2 alpha = (1 + sigma) / cos^2 alpha_0 - 1 = tan^2 alpha_0 + sigma / cos^2 alpha_0.
     fn dtan(&self, sigma: f64) -> (f64, f64) {
@@ -272,24 +284,30 @@ impl Rotor {
     }
 }
 
+/// The potential-energy tables and the mesh constants the kernel's k_m needs.
+#[derive(Debug, Clone, PartialEq)]
+struct PemLookup {
+    pinion: UniformTable,
+    gear: UniformTable,
+    hertz: f64,
+    start0: f64,
+    base_pitch: f64,
+    inv_base_pitch: f64,
+    pinion_base_radius: f64,
+    pinion_tip_roll: f64,
+    gear_tip_roll: f64,
+    offset: f64,
+    factor: f64,
+    /// Candidate pairs base - p_b + j p_b, j = 0, 1, ..., with base in
+    /// [start_0, start_0 + p_b): j - 1 < (end - start_0) / p_b.
+    candidates: usize,
+}
+
 /// The mesh stiffness as the kernel evaluates it.
 #[derive(Debug, Clone)]
 enum Stiff {
     /// Potential-energy tables: line length from the local polynomial, one division.
-    Pem {
-        pinion: UniformTable,
-        gear: UniformTable,
-        hertz: f64,
-        start0: f64,
-        base_pitch: f64,
-        inv_base_pitch: f64,
-        pinion_base_radius: f64,
-        pinion_tip_roll: f64,
-        gear_tip_roll: f64,
-        offset: f64,
-        factor: f64,
-        candidates: usize,
-    },
+    Pem(PemLookup),
     /// Any other shape, through the model.
     Other(MeshStiffness),
 }
@@ -316,6 +334,19 @@ struct Lin {
     trig: [(f64, f64); 2],
     /// 1 / Schur complement of each gear's arrow block.
     schur_inv: [f64; 2],
+}
+
+/// What the fixed-step loop works on: the settings, the reference stepper
+/// for the steps the kernel hands over, the state (u, v, a), the statistics,
+/// the last contact state, the sink and the number of steps.
+pub(super) struct Run<'r, 's> {
+    pub settings: &'r Settings,
+    pub stepper: &'r Stepper<'s>,
+    pub state: (&'r mut Vec6, &'r mut Vec6, &'r mut Vec6),
+    pub stats: &'r mut Stats,
+    pub last_contact: &'r mut Contact,
+    pub sink: &'r mut dyn RecordSink,
+    pub n_steps: u64,
 }
 
 /// The kernel's constants and state.
@@ -375,15 +406,7 @@ impl<'a> FastNewmark<'a> {
         let rb = model.base_radii();
         let rsum = rb[0] + rb[1];
         let d0 = p.pair.centre_distance;
-        let alpha0 = (rsum / d0).acos();
-        let shape = Shape {
-            d0,
-            rsum,
-            sin_a0: alpha0.sin(),
-            cos_a0: alpha0.cos(),
-            tan_a0: alpha0.tan(),
-            line0: (d0 * d0 - rsum * rsum).sqrt(),
-        };
+        let shape = Shape::new(rsum, d0);
         let m = model.masses();
         let j = model.inertias();
         let me2 = model.unbalance_inertias();
@@ -412,7 +435,7 @@ impl<'a> FastNewmark<'a> {
         let stiff = match &ms.shape {
             StiffnessShape::PotentialEnergy(t) => {
                 let (pin, gear, hertz) = t.parts();
-                Stiff::Pem {
+                Stiff::Pem(PemLookup {
                     pinion: pin.clone(),
                     gear: gear.clone(),
                     hertz,
@@ -424,14 +447,12 @@ impl<'a> FastNewmark<'a> {
                     gear_tip_roll: ms.mesh.gear_tip_roll,
                     offset: ms.offset,
                     factor: ms.factor,
-                    // Pairs base - p_b + j p_b, j = 0, 1, ..., with base in
-                    // [start_0, start_0 + p_b): j - 1 < (end - start_0) / p_b.
                     candidates: (((ms.mesh.pinion_tip_roll - ms.mesh.nominal_start)
                         * ms.mesh.inv_base_pitch)
                         .floor() as usize
                         + 2)
                     .min(MAX_PAIRS + 2),
-                }
+                })
             }
             _ => Stiff::Other(ms.clone()),
         };
@@ -483,41 +504,28 @@ impl<'a> FastNewmark<'a> {
     #[inline(always)]
     fn stiffness<A: MulAdd>(&self, angle: f64, dline: f64, sigma: f64) -> f64 {
         match &self.stiff {
-            Stiff::Pem {
-                pinion,
-                gear,
-                hertz,
-                start0,
-                base_pitch,
-                inv_base_pitch,
-                pinion_base_radius,
-                pinion_tip_roll,
-                gear_tip_roll,
-                offset,
-                factor,
-                candidates,
-            } => {
-                let x = pinion_base_radius * angle * inv_base_pitch;
+            Stiff::Pem(p) => {
+                let x = p.pinion_base_radius * angle * p.inv_base_pitch;
                 let mut f = x - (x as i64) as f64;
                 if f < 0.0 {
                     f += 1.0;
                 }
                 let line = self.shape.line0 + dline;
-                let start = line - gear_tip_roll;
-                let mut s = A::mul_add(f, *base_pitch, start0 - base_pitch);
+                let start = line - p.gear_tip_roll;
+                let mut s = A::mul_add(f, p.base_pitch, p.start0 - p.base_pitch);
                 // Sum of 1 / c_j as one fraction num / den.
                 let (mut num, mut den) = (0.0, 1.0);
                 let mut count = 0;
-                for _ in 0..*candidates {
-                    if s >= start && s < *pinion_tip_roll && count < MAX_PAIRS {
-                        let c = hertz + pinion.eval_by::<A>(s) + gear.eval_by::<A>(line - s);
+                for _ in 0..p.candidates {
+                    if s >= start && s < p.pinion_tip_roll && count < MAX_PAIRS {
+                        let c = p.hertz + p.pinion.eval_by::<A>(s) + p.gear.eval_by::<A>(line - s);
                         num = A::mul_add(num, c, den);
                         den *= c;
                         count += 1;
                     }
-                    s += base_pitch;
+                    s += p.base_pitch;
                 }
-                A::mul_add(*factor, num / den, *offset)
+                A::mul_add(p.factor, num / den, p.offset)
             }
             Stiff::Other(m) => m.value(angle, self.shape.d0 * (1.0 + sigma).sqrt()),
         }
@@ -781,28 +789,31 @@ impl<'a> FastNewmark<'a> {
     }
 
     /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn run(
-        &mut self,
-        settings: &Settings,
-        stepper: &Stepper,
-        state: (&mut Vec6, &mut Vec6, &mut Vec6),
-        stats: &mut Stats,
-        last_contact: &mut Contact,
-        sink: &mut dyn RecordSink,
-        n_steps: u64,
-    ) -> Result<()> {
+    pub(super) fn run(&mut self, run: Run) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         if std::env::var_os("GEARDYN_NO_FMA").is_none()
             && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the processor has the FMA instructions.
-            return unsafe {
-                self.run_fma(settings, stepper, state, stats, last_contact, sink, n_steps)
-            };
+            return unsafe { self.run_fma(run) };
         }
         #[cfg(target_arch = "aarch64")]
-        return self.run_with::<Fused>(
+        return self.run_with::<Fused>(run);
+        #[allow(unreachable_code)]
+        self.run_with::<Separate>(run)
+    }
+
+    /// [`Self::run_with`] compiled with the FMA instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn run_fma(&mut self, run: Run) -> Result<()> {
+        self.run_with::<Fused>(run)
+    }
+
+    /// The loop, with the multiply-adds done by `A`.
+    #[inline(always)]
+    fn run_with<A: MulAdd>(&mut self, run: Run) -> Result<()> {
+        let Run {
             settings,
             stepper,
             state,
@@ -810,41 +821,7 @@ impl<'a> FastNewmark<'a> {
             last_contact,
             sink,
             n_steps,
-        );
-        #[allow(unreachable_code)]
-        self.run_with::<Separate>(settings, stepper, state, stats, last_contact, sink, n_steps)
-    }
-
-    /// [`Self::run_with`] compiled with the FMA instructions.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn run_fma(
-        &mut self,
-        settings: &Settings,
-        stepper: &Stepper,
-        state: (&mut Vec6, &mut Vec6, &mut Vec6),
-        stats: &mut Stats,
-        last_contact: &mut Contact,
-        sink: &mut dyn RecordSink,
-        n_steps: u64,
-    ) -> Result<()> {
-        self.run_with::<Fused>(settings, stepper, state, stats, last_contact, sink, n_steps)
-    }
-
-    /// The loop, with the multiply-adds done by `A`.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn run_with<A: MulAdd>(
-        &mut self,
-        settings: &Settings,
-        stepper: &Stepper,
-        state: (&mut Vec6, &mut Vec6, &mut Vec6),
-        stats: &mut Stats,
-        last_contact: &mut Contact,
-        sink: &mut dyn RecordSink,
-        n_steps: u64,
-    ) -> Result<()> {
+        } = run;
         let (u, v, a) = state;
         let dt = self.dt;
         let lim = settings.runaway_limit;
@@ -927,15 +904,7 @@ mod tests {
         let pair = crate::geometry::GearPair::new(&crate::presets::paper_pair()).unwrap();
         let rsum = pair.base_radius_sum();
         let d0 = pair.centre_distance;
-        let alpha0 = (rsum / d0).acos();
-        let sh = Shape {
-            d0,
-            rsum,
-            sin_a0: alpha0.sin(),
-            cos_a0: alpha0.cos(),
-            tan_a0: alpha0.tan(),
-            line0: (d0 * d0 - rsum * rsum).sqrt(),
-        };
+        let sh = Shape::new(rsum, d0);
         for centre in [0.0, 1e-3, -2e-3] {
             let p = Polys::fit(&sh, centre, centre);
             let mut worst: f64 = 0.0;

@@ -713,15 +713,15 @@ pub fn simulate(
         record(model, 0.0, &u, &v, &mut stats, sink)?;
     }
     if let Some(mut kernel) = fast::FastNewmark::new(model, settings, &stepper) {
-        kernel.run(
+        kernel.run(fast::Run {
             settings,
-            &stepper,
-            (&mut u, &mut v, &mut a),
-            &mut stats,
-            &mut last_contact,
+            stepper: &stepper,
+            state: (&mut u, &mut v, &mut a),
+            stats: &mut stats,
+            last_contact: &mut last_contact,
             sink,
             n_steps,
-        )?;
+        })?;
         sink.progress(n_steps, n_steps);
         stats.wall_time_s = clock.elapsed().as_secs_f64();
         return Ok(stats);
@@ -858,16 +858,16 @@ fn simulate_chunk(
                 }
             }
         }
-        batch.run(
+        batch.run(fast::batch::BatchRun {
             settings,
-            &steppers,
-            &mut states,
-            &mut stats,
-            &mut last,
+            steppers: &steppers,
+            states: &mut states,
+            stats: &mut stats,
+            last: &mut last,
             sinks,
-            &mut results,
+            results: &mut results,
             n_steps,
-        );
+        });
         let wall = clock.elapsed().as_secs_f64();
         results
             .into_iter()

@@ -38,26 +38,31 @@ pub fn available() -> bool {
 fn splat(x: f64) -> V {
     _mm256_set1_pd(x)
 }
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn add(a: V, b: V) -> V {
-    _mm256_add_pd(a, b)
+/// Lane-wise binary operations and comparisons (each one intrinsic).
+macro_rules! lanewise {
+    ($($name:ident($out:ty) = $e:expr;)*) => {
+        $(
+            #[inline]
+            #[target_feature(enable = "avx2,fma")]
+            fn $name(a: V, b: V) -> $out {
+                $e(a, b)
+            }
+        )*
+    };
 }
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn sub(a: V, b: V) -> V {
-    _mm256_sub_pd(a, b)
+
+lanewise! {
+    add(V) = _mm256_add_pd;
+    sub(V) = _mm256_sub_pd;
+    mul(V) = _mm256_mul_pd;
+    div(V) = _mm256_div_pd;
+    and(Mask) = _mm256_and_pd;
+    gt(Mask) = _mm256_cmp_pd::<_CMP_GT_OQ>;
+    ge(Mask) = _mm256_cmp_pd::<_CMP_GE_OQ>;
+    lt(Mask) = _mm256_cmp_pd::<_CMP_LT_OQ>;
+    le(Mask) = _mm256_cmp_pd::<_CMP_LE_OQ>;
 }
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn mul(a: V, b: V) -> V {
-    _mm256_mul_pd(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn div(a: V, b: V) -> V {
-    _mm256_div_pd(a, b)
-}
+
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn neg(a: V) -> V {
@@ -76,11 +81,6 @@ fn select(m: Mask, a: V, b: V) -> V {
 }
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn and(a: Mask, b: Mask) -> Mask {
-    _mm256_and_pd(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
 fn abs(a: V) -> V {
     _mm256_andnot_pd(_mm256_set1_pd(-0.0), a)
 }
@@ -89,26 +89,6 @@ fn abs(a: V) -> V {
 #[target_feature(enable = "avx2,fma")]
 fn small(x: V) -> Mask {
     _mm256_cmp_pd::<_CMP_LT_OQ>(abs(x), splat(SMALL))
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn gt(a: V, b: V) -> Mask {
-    _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn ge(a: V, b: V) -> Mask {
-    _mm256_cmp_pd::<_CMP_GE_OQ>(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn lt(a: V, b: V) -> Mask {
-    _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn le(a: V, b: V) -> Mask {
-    _mm256_cmp_pd::<_CMP_LE_OQ>(a, b)
 }
 /// Finite per lane (|x| < infinity; false for NaN).
 #[inline]
@@ -154,6 +134,14 @@ fn from_lanes_plain(a: [f64; LANES]) -> V {
     unsafe { std::mem::transmute::<[f64; LANES], V>(a) }
 }
 
+/// A gradient of the mesh's form (x, y, r_bp, -x, -y, r_bg): (-a) - b and
+/// -(a + b) are the same number, so this equals the scalar kernel's arrays.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn along(x: V, y: V, rb0: V, rb1: V) -> [V; NDOF] {
+    [x, y, rb0, neg(x), neg(y), rb1]
+}
+
 /// The lane masks of the 16 bit patterns.
 const MASKS: [[i64; 4]; 16] = {
     let mut t = [[0i64; 4]; 16];
@@ -170,6 +158,26 @@ const MASKS: [[i64; 4]; 16] = {
     }
     t
 };
+
+/// Writes the state of each live simulation from its lane.
+fn store(
+    u: &[V; NDOF],
+    v: &[V; NDOF],
+    a: &[V; NDOF],
+    live: &[bool],
+    states: &mut [(Vec6, Vec6, Vec6)],
+) {
+    let (ua, va, aa) = (u.map(lanes_plain), v.map(lanes_plain), a.map(lanes_plain));
+    for (l, st) in states.iter_mut().enumerate() {
+        if live[l] {
+            *st = (
+                std::array::from_fn(|i| ua[i][l]),
+                std::array::from_fn(|i| va[i][l]),
+                std::array::from_fn(|i| aa[i][l]),
+            );
+        }
+    }
+}
 
 /// [`UniformTable::eval_by`] in four lanes: the same interval, the same Horner steps.
 #[inline]
@@ -410,6 +418,20 @@ impl Consts {
     }
 }
 
+/// What the batch loop works on, per simulation: its reference stepper,
+/// state (u, v, a), statistics, last contact state, sink and result; and the
+/// settings and number of steps they share.
+pub(in crate::integrate) struct BatchRun<'r, 's, 'k> {
+    pub settings: &'r Settings,
+    pub steppers: &'r [Stepper<'s>],
+    pub states: &'r mut [(Vec6, Vec6, Vec6)],
+    pub stats: &'r mut [Stats],
+    pub last: &'r mut [Contact],
+    pub sinks: &'r mut [&'k mut dyn RecordSink],
+    pub results: &'r mut [Result<()>],
+    pub n_steps: u64,
+}
+
 /// Four scalar kernels side by side.
 pub(in crate::integrate) struct Batch<'a, 'b> {
     lanes: &'b mut [FastNewmark<'a>],
@@ -440,43 +462,15 @@ impl<'a, 'b> Batch<'a, 'b> {
             return None;
         }
         let first = &lanes[0];
-        let candidates = match &first.stiff {
-            Stiff::Pem { candidates, .. } if *candidates <= crate::stiffness::MAX_PAIRS => {
-                *candidates
-            }
-            _ => return None,
+        let Stiff::Pem(pem) = &first.stiff else {
+            return None;
         };
+        if pem.candidates > crate::stiffness::MAX_PAIRS {
+            return None;
+        }
+        let candidates = pem.candidates;
         for k in lanes.iter() {
-            let same_tables = match (&k.stiff, &first.stiff) {
-                (
-                    Stiff::Pem {
-                        pinion,
-                        gear,
-                        hertz,
-                        start0,
-                        offset,
-                        factor,
-                        ..
-                    },
-                    Stiff::Pem {
-                        pinion: p0,
-                        gear: g0,
-                        hertz: h0,
-                        start0: s0,
-                        offset: o0,
-                        factor: f0,
-                        ..
-                    },
-                ) => {
-                    pinion == p0
-                        && gear == g0
-                        && hertz == h0
-                        && start0 == s0
-                        && offset == o0
-                        && factor == f0
-                }
-                _ => false,
-            };
+            let same_tables = matches!(&k.stiff, Stiff::Pem(p) if p == pem);
             let same = k.paper == first.paper
                 && !k.has_ste
                 && k.dt == first.dt
@@ -609,7 +603,7 @@ impl<'a, 'b> Batch<'a, 'b> {
         let rro = from_lanes(self.k.rot_rate_offset);
         let rot = fma(splat(rb0), q[2], fma(splat(rb1), q[5], mul(rro, splat(t))));
         let (vrb0, vrb1) = (splat(rb0), splat(rb1));
-        let g = [sp, cp, vrb0, neg(sp), neg(cp), vrb1];
+        let g = along(sp, cp, vrb0, vrb1);
         // No transmission error in a batch: rot - e is rot - 0.
         let rot_e = sub(rot, splat(0.0));
         let (dte, gh, hv) = if self.paper {
@@ -620,28 +614,14 @@ impl<'a, 'b> Batch<'a, 'b> {
             let (sda, cda) = sin_cos(da);
             let sa = fma(sa0, cda, mul(ca0, sda));
             let (bx, by) = (mul(sa, cb), mul(sa, sb));
-            let gh = [
-                add(sp, bx),
-                add(cp, by),
-                vrb0,
-                sub(neg(sp), bx),
-                sub(neg(cp), by),
-                vrb1,
-            ];
+            let gh = along(add(sp, bx), add(cp, by), vrb0, vrb1);
             let a = add(splat(1.0), ex);
             let pp = sub(mul(dx, cp), mul(dy, sp));
             let ka = mul(fma(pp, p[G].eval(ds), neg(p[B].eval(ds))), inv_d0);
             let kb = mul(mul(neg(pp), p[H].eval(ds)), inv_d0);
             let c3 = sub(mul(ka, a), mul(kb, ey));
             let c4 = add(mul(ka, ey), mul(kb, a));
-            let hv = [
-                sub(sp, c3),
-                sub(cp, c4),
-                vrb0,
-                add(neg(sp), c3),
-                add(neg(cp), c4),
-                vrb1,
-            ];
+            let hv = along(sub(sp, c3), sub(cp, c4), vrb0, vrb1);
             (dte, gh, hv)
         } else {
             (fma(splat(-sh.rsum), beta, rot_e), g, g)
@@ -754,28 +734,14 @@ impl<'a, 'b> Batch<'a, 'b> {
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     fn stiffness(&self, angle: V, dline: V) -> V {
-        let Stiff::Pem {
-            pinion,
-            gear,
-            hertz,
-            start0,
-            base_pitch,
-            inv_base_pitch,
-            pinion_base_radius,
-            pinion_tip_roll,
-            gear_tip_roll,
-            offset,
-            factor,
-            ..
-        } = &self.lanes[0].stiff
-        else {
+        let Stiff::Pem(p) = &self.lanes[0].stiff else {
             // Batch::new admits only potential-energy tables.
             return splat(f64::NAN);
         };
         let line0 = self.lanes[0].shape.line0;
         let x = mul(
-            mul(splat(*pinion_base_radius), angle),
-            splat(*inv_base_pitch),
+            mul(splat(p.pinion_base_radius), angle),
+            splat(p.inv_base_pitch),
         );
         let r = sub(
             x,
@@ -783,22 +749,22 @@ impl<'a, 'b> Batch<'a, 'b> {
         );
         let f = select(lt(r, splat(0.0)), add(r, splat(1.0)), r);
         let line = add(splat(line0), dline);
-        let start = sub(line, splat(*gear_tip_roll));
-        let pb = splat(*base_pitch);
-        let mut s = fma(f, pb, splat(start0 - base_pitch));
+        let start = sub(line, splat(p.gear_tip_roll));
+        let pb = splat(p.base_pitch);
+        let mut s = fma(f, pb, splat(p.start0 - p.base_pitch));
         let (mut num, mut den) = (splat(0.0), splat(1.0));
-        let end = splat(*pinion_tip_roll);
-        let hz = splat(*hertz);
+        let end = splat(p.pinion_tip_roll);
+        let hz = splat(p.hertz);
         for _ in 0..self.candidates {
             let inside = and(ge(s, start), lt(s, end));
             if bits(inside) != 0 {
-                let c = add(add(hz, table(pinion, s)), table(gear, sub(line, s)));
+                let c = add(add(hz, table(&p.pinion, s)), table(&p.gear, sub(line, s)));
                 num = select(inside, fma(num, c, den), num);
                 den = select(inside, mul(den, c), den);
             }
             s = add(s, pb);
         }
-        fma(splat(*factor), div(num, den), splat(*offset))
+        fma(splat(p.factor), div(num, den), splat(p.offset))
     }
 
     /// The arrow-shaped block solve of all lanes.
@@ -904,39 +870,23 @@ impl<'a, 'b> Batch<'a, 'b> {
 
     /// Runs the fixed-step loop of every lane, each with its own statistics,
     /// contact state, sink and result.
-    #[allow(clippy::too_many_arguments)]
-    pub(in crate::integrate) fn run(
-        &mut self,
-        settings: &Settings,
-        steppers: &[Stepper],
-        states: &mut [(Vec6, Vec6, Vec6)],
-        stats: &mut [Stats],
-        last: &mut [Contact],
-        sinks: &mut [&mut dyn RecordSink],
-        results: &mut [Result<()>],
-        n_steps: u64,
-    ) {
+    pub(in crate::integrate) fn run(&mut self, run: BatchRun) {
         // SAFETY: a Batch exists only where `available()` found AVX2 and FMA.
-        unsafe {
-            self.run_avx(
-                settings, steppers, states, stats, last, sinks, results, n_steps,
-            )
-        }
+        unsafe { self.run_avx(run) }
     }
 
     #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    fn run_avx(
-        &mut self,
-        settings: &Settings,
-        steppers: &[Stepper],
-        states: &mut [(Vec6, Vec6, Vec6)],
-        stats: &mut [Stats],
-        last: &mut [Contact],
-        sinks: &mut [&mut dyn RecordSink],
-        results: &mut [Result<()>],
-        n_steps: u64,
-    ) {
+    fn run_avx(&mut self, run: BatchRun) {
+        let BatchRun {
+            settings,
+            steppers,
+            states,
+            stats,
+            last,
+            sinks,
+            results,
+            n_steps,
+        } = run;
         let n = self.lanes.len();
         let dt = self.dt;
         let lim = settings.runaway_limit;
@@ -1215,27 +1165,13 @@ impl<'a, 'b> Batch<'a, 'b> {
                     }
                 }
                 // Every lane restarts from its simulation's state.
-                let (ua, va, aa) = (u.map(lanes_plain), v.map(lanes_plain), a.map(lanes_plain));
-                for l in 0..n {
-                    if live[l] {
-                        states[l] = (
-                            std::array::from_fn(|i| ua[i][l]),
-                            std::array::from_fn(|i| va[i][l]),
-                            std::array::from_fn(|i| aa[i][l]),
-                        );
-                    }
-                }
+                store(&u, &v, &a, &live[..n], states);
                 self.load(&mut u, &mut v, &mut a, states);
             }
         }
-        let (ua, va, aa) = (u.map(lanes_plain), v.map(lanes_plain), a.map(lanes_plain));
+        store(&u, &v, &a, &live[..n], states);
         for l in 0..n {
             if live[l] {
-                states[l] = (
-                    std::array::from_fn(|i| ua[i][l]),
-                    std::array::from_fn(|i| va[i][l]),
-                    std::array::from_fn(|i| aa[i][l]),
-                );
                 stats[l].steps = n_steps;
                 kernel_steps[l] += common_steps;
                 iterations[l] += common_steps;
