@@ -1,9 +1,9 @@
 //! The fixed-step Newmark kernel written for speed ([`Kernel::Specialised`]).
 //!
 //! It integrates the same scheme as the reference stepper (Newmark, Newton on
-//! a_{n+1} from the predictor, the O(n) tangent, the same convergence test on
-//! the first correction) and hands every step it cannot take exactly to that
-//! stepper: a second Newton iteration, coast-side contact, a non-finite value.
+//! a_{n+1} from the predictor, the O(n) tangent, the same convergence test)
+//! and hands every step it cannot take exactly to that stepper: coast-side
+//! contact, a non-finite value, a Newton iteration that does not converge.
 //! What makes it fast:
 //!
 //! - **Geometry without library calls.** Everything the mesh law needs of the
@@ -12,14 +12,16 @@
 //!   e_x = (x_g - x_p) / d_0 (1 / (1 + e_x)). Each is replaced by its degree-5
 //!   Chebyshev interpolant on an interval of half width 1e-4 about the current
 //!   operating point ([`LocalPoly`]), re-fitted when the state leaves the
-//!   interval. The interpolation error is below 1e-19 of the functions'
-//!   scale (test `polynomials_match_the_functions`): exact to rounding.
+//!   interval. The interpolants agree with the functions within 1e-18 of their
+//!   scale plus 4 ulp (test `polynomials_match_the_functions`): exact to
+//!   rounding.
 //! - **One division for k_m.** The tooth-pair compliances come from the
 //!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
 //!   one fraction, so double contact costs one division, not two.
 //! - **Unbalance angles by rotation.** cos and sin of Omega t + phase advance
-//!   by a rotation each step, recomputed exactly every 64 steps (error below 64 x 2 ulp); the small
-//!   perturbation phi by its series.
+//!   by a rotation each step, recomputed exactly every 64 steps (error below
+//!   64 x 2 ulp); the small perturbation phi by its series. With equal x and y
+//!   support terms the Schur complement of the arrow block is a constant.
 //! - **Fused multiply-adds where the processor has them.** The loop is
 //!   compiled twice, with and without the FMA instructions, and the FMA copy
 //!   runs where `is_x86_feature_detected!("fma")` says so (always on aarch64).

@@ -754,8 +754,9 @@ pub fn simulate(
 /// initial condition into its own sink, as [`simulate`] does one by one; with
 /// fixed Newmark steps, on a processor with AVX2 and FMA, groups of three or
 /// four are stepped together, one per SIMD lane of the specialised kernel (a
-/// lane's results equal those of [`simulate`] bit for bit). Each result is that model's own; a failing model does not
-/// stop the others. The wall time of a batch is reported for each of its models.
+/// lane's results equal those of [`simulate`] bit for bit). Each result is
+/// that model's own; a failing model does not stop the others. The wall time
+/// of a batch is reported for each of its models.
 pub fn simulate_batch(
     models: &[&GearPairModel],
     settings: &Settings,
@@ -810,8 +811,8 @@ fn simulate_chunk(
     };
     #[cfg(not(target_arch = "x86_64"))]
     return one_by_one(sinks);
-    // A batch costs about as much per step as four single runs on a processor
-    // whose vector units split 256-bit operations, so it pays from three models.
+    // A batch step costs about as much as two single steps where the vector
+    // units split 256-bit operations in two (Zen 1): it pays from three models.
     #[cfg(target_arch = "x86_64")]
     if models.len() < 3 {
         return one_by_one(sinks);
