@@ -7,7 +7,7 @@ use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{
     full_factorial, level_means, run_parallel, two_level_effects, Case, Factor,
 };
-use geardyn::analysis::paper::{run_and_analyse, SpectralRun, CHANNELS};
+use geardyn::analysis::paper::{run_and_analyse_batch, SpectralRun, CHANNELS};
 use geardyn::analysis::spectrum::Window;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -286,47 +286,104 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
     if let Some(b) = &bar {
         b.set_position(n_reused as u64);
     }
-    let results = run_parallel(
-        &cases,
+    let runs: Vec<SpectralRun> = sims
+        .iter()
+        .map(|sim| SpectralRun {
+            dt: sim.settings.dt,
+            window_length: doe.analysis.window_s,
+            skip: doe.analysis.skip_s,
+            sample_interval: doe.analysis.sample_interval_s,
+            window,
+            initial: sim.initial,
+            adaptive: sim.settings.adaptive,
+        })
+        .collect();
+    // The cases still to run, in groups of up to four consecutive cases with
+    // the same run settings, as many groups as threads: a group runs as one
+    // batch, whose results equal single runs bit for bit.
+    let pending: Vec<usize> = cases
+        .iter()
+        .filter(|c| reused[c.index].is_none())
+        .map(|c| c.index)
+        .collect();
+    let workers = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let per_group = pending.len().div_ceil(workers.max(1)).clamp(1, 4);
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for &i in &pending {
+        match groups.last_mut() {
+            Some(g) if g.len() < per_group && runs[g[0]] == runs[i] => g.push(i),
+            _ => groups.push(vec![i]),
+        }
+    }
+    let group_cases: Vec<Case> = (0..groups.len())
+        .map(|index| Case {
+            index,
+            levels: Vec::new(),
+        })
+        .collect();
+    let outputs = run_parallel(
+        &group_cases,
         threads,
-        |c| -> std::result::Result<serde_json::Value, geardyn::Error> {
-            if let Some(v) = &reused[c.index] {
-                return Ok(v.clone());
-            }
-            let sim = &sims[c.index];
-            let run = SpectralRun {
-                dt: sim.settings.dt,
-                window_length: doe.analysis.window_s,
-                skip: doe.analysis.skip_s,
-                sample_interval: doe.analysis.sample_interval_s,
-                window,
-                initial: sim.initial,
-                adaptive: sim.settings.adaptive,
-            };
-            run_and_analyse(&sim.model, &run, [0.0; 4]).map(|a| peaks_json(&a))
+        |g| -> std::result::Result<
+            Vec<std::result::Result<serde_json::Value, geardyn::Error>>,
+            (),
+        > {
+            let members = &groups[g.index];
+            let models: Vec<&geardyn::model::GearPairModel> =
+                members.iter().map(|&i| &sims[i].model).collect();
+            let references = vec![[0.0; 4]; members.len()];
+            Ok(
+                run_and_analyse_batch(&models, &runs[members[0]], &references)
+                    .into_iter()
+                    .map(|r| r.map(|a| peaks_json(&a)))
+                    .collect(),
+            )
         },
-        |c, r| {
-            if reused[c.index].is_some() {
-                return;
-            }
-            if let Some(b) = &bar {
-                b.inc(1);
-            }
-            let mut v = serde_json::json!({ "case": c.index, "design": fingerprint, "levels": level_values(c) });
-            match r {
-                Ok(res) => {
-                    v["status"] = "ok".into();
-                    v["result"] = res.clone();
+        |g, r| {
+            let Ok(out) = r else { return };
+            for (&i, r) in groups[g.index].iter().zip(out) {
+                let c = &cases[i];
+                if let Some(b) = &bar {
+                    b.inc(1);
                 }
-                Err(e) => {
-                    v["status"] = "failed".into();
-                    v["error"] = e.to_string().into();
+                let mut v = serde_json::json!({ "case": c.index, "design": fingerprint, "levels": level_values(c) });
+                match r {
+                    Ok(res) => {
+                        v["status"] = "ok".into();
+                        v["result"] = res.clone();
+                    }
+                    Err(e) => {
+                        v["status"] = "failed".into();
+                        v["error"] = e.to_string().into();
+                    }
                 }
+                // Atomic: a killed run leaves either the whole file or none.
+                let _ = write_atomic(&case_file(c), v.to_string().as_bytes());
             }
-            // Atomic: a killed run leaves either the whole file or none.
-            let _ = write_atomic(&case_file(c), v.to_string().as_bytes());
         },
     );
+    let mut computed: Vec<Option<std::result::Result<serde_json::Value, geardyn::Error>>> =
+        (0..cases.len()).map(|_| None).collect();
+    for (group, out) in groups.iter().zip(outputs) {
+        for (&i, r) in group.iter().zip(out.unwrap_or_default()) {
+            computed[i] = Some(r);
+        }
+    }
+    let results: Vec<std::result::Result<serde_json::Value, geardyn::Error>> = cases
+        .iter()
+        .zip(computed)
+        .map(|(c, r)| match (&reused[c.index], r) {
+            (Some(v), _) => Ok(v.clone()),
+            (None, Some(r)) => r,
+            (None, None) => Err(geardyn::Error::Output {
+                reason: format!("case {} was not run", c.index),
+            }),
+        })
+        .collect();
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
