@@ -7,7 +7,9 @@ use crate::doe_cmd::{fnv1a, load_base, parse_window, set_key, AnalysisConfig};
 use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{full_factorial, run_parallel, Case, Factor};
-use geardyn::analysis::paper::{natural_frequencies, run_and_analyse, SpectralRun, CHANNELS};
+use geardyn::analysis::paper::{
+    natural_frequencies, run_and_analyse, run_and_analyse_batch, Analysed, SpectralRun, CHANNELS,
+};
 use geardyn::model::ste::SplitMix64;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -265,16 +267,15 @@ fn is_finished(dir: &Path, plan: &Plan, i: usize) -> bool {
     v["status"] == "ok" && v["design"] == plan.design.as_str()
 }
 
-/// Runs case `i` of the plan and writes its file atomically.
-fn run_one<'a>(
-    dir: &'a Path,
-    plan: &'a Plan,
-) -> impl Fn(&Case) -> std::result::Result<(), String> + Sync + 'a {
-    move |c: &Case| {
-        let i = c.index;
-        let values = &plan.cases[i];
-        let outcome = (|| -> Result<Value> {
-            let loaded = case_loaded(&plan.base_toml, &plan.base_path, &plan.keys, values)?;
+/// Runs the cases `cases` of the plan and writes their files atomically:
+/// cases with the same run settings as one batch (results equal to single
+/// runs bit for bit; `wall_time_s` is then the batch's), others one by one.
+fn run_cases(dir: &Path, plan: &Plan, cases: &[usize]) -> std::result::Result<(), String> {
+    // Load every case; a case that does not load fails alone.
+    let loaded: Vec<Result<(config::Simulation, SpectralRun)>> = cases
+        .iter()
+        .map(|&i| {
+            let loaded = case_loaded(&plan.base_toml, &plan.base_path, &plan.keys, &plan.cases[i])?;
             let sim = loaded.simulation()?;
             let window = parse_window(&plan.base_path, &plan.analysis.window)?;
             let run = SpectralRun {
@@ -286,20 +287,46 @@ fn run_one<'a>(
                 initial: sim.initial,
                 adaptive: sim.settings.adaptive,
             };
-            let a = run_and_analyse(&sim.model, &run, [0.0; 4])?;
-            Ok(json!({
-                "amplitude_m": a.peaks.map(|p| p.amplitude),
-                "frequency_rad_s": a.peaks.map(|p| p.frequency),
-                "dte_rms_m": a.dte_rms,
-                "dte_amplitude_m": a.dte_amplitude,
-                "max_mesh_force_n": a.max_mesh_force,
-                "dynamic_factor": a.dynamic_factor,
-                "contact_loss_fraction": a.contact_loss_fraction,
-                "steps": a.stats.steps,
-                "wall_time_s": a.stats.wall_time_s,
-            }))
-        })();
-        let mut v = json!({ "case": i, "design": plan.design, "values": values });
+            Ok((sim, run))
+        })
+        .collect();
+    let ok: Vec<&(config::Simulation, SpectralRun)> =
+        loaded.iter().filter_map(|l| l.as_ref().ok()).collect();
+    let batched = ok.len() == cases.len() && ok.windows(2).all(|w| w[0].1 == w[1].1);
+    let analysed: Vec<Result<Analysed>> = if batched && !ok.is_empty() {
+        let models: Vec<&geardyn::model::GearPairModel> =
+            ok.iter().map(|(s, _)| &s.model).collect();
+        run_and_analyse_batch(&models, &ok[0].1, &vec![[0.0; 4]; ok.len()])
+            .into_iter()
+            .map(|r| r.map_err(anyhow::Error::from))
+            .collect()
+    } else {
+        loaded
+            .iter()
+            .map(|l| match l {
+                Ok((sim, run)) => Ok(run_and_analyse(&sim.model, run, [0.0; 4])?),
+                Err(e) => Err(anyhow!("{e:#}")),
+            })
+            .collect()
+    };
+    for ((&i, l), a) in cases.iter().zip(&loaded).zip(analysed) {
+        let outcome = match (l, a) {
+            (Err(e), _) => Err(anyhow!("{e:#}")),
+            (Ok(_), a) => a.map(|a| {
+                json!({
+                    "amplitude_m": a.peaks.map(|p| p.amplitude),
+                    "frequency_rad_s": a.peaks.map(|p| p.frequency),
+                    "dte_rms_m": a.dte_rms,
+                    "dte_amplitude_m": a.dte_amplitude,
+                    "max_mesh_force_n": a.max_mesh_force,
+                    "dynamic_factor": a.dynamic_factor,
+                    "contact_loss_fraction": a.contact_loss_fraction,
+                    "steps": a.stats.steps,
+                    "wall_time_s": a.stats.wall_time_s,
+                })
+            }),
+        };
+        let mut v = json!({ "case": i, "design": plan.design, "values": plan.cases[i] });
         match outcome {
             Ok(r) => {
                 v["status"] = "ok".into();
@@ -310,8 +337,9 @@ fn run_one<'a>(
                 v["error"] = format!("{e:#}").into();
             }
         }
-        write_atomic(&case_file(dir, i), v.to_string().as_bytes()).map_err(|e| e.to_string())
+        write_atomic(&case_file(dir, i), v.to_string().as_bytes()).map_err(|e| e.to_string())?;
     }
+    Ok(())
 }
 
 fn write_plan(dir: &Path, plan: &Plan) -> Result<()> {
@@ -427,15 +455,9 @@ pub fn run_case(dir: &Path, task: usize) -> Result<()> {
     }
     let from = task * p.chunk;
     let to = (from + p.chunk).min(p.cases.len());
-    let job = run_one(dir, &p);
-    for i in from..to {
-        if !is_finished(dir, &p, i) {
-            job(&Case {
-                index: i,
-                levels: vec![],
-            })
-            .map_err(|e| anyhow!(e))?;
-        }
+    let todo: Vec<usize> = (from..to).filter(|&i| !is_finished(dir, &p, i)).collect();
+    for group in todo.chunks(4) {
+        run_cases(dir, &p, group).map_err(|e| anyhow!(e))?;
     }
     Ok(())
 }
@@ -467,11 +489,33 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
         b.set_position(reused as u64);
     }
     let clock = std::time::Instant::now();
-    let results = run_parallel(&todo, threads, run_one(dir, &p), |_, _| {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    });
+    // Groups of up to four cases, as many groups as threads.
+    let workers = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let per_group = todo.len().div_ceil(workers.max(1)).clamp(1, 4);
+    let groups: Vec<Vec<usize>> = todo
+        .chunks(per_group)
+        .map(|g| g.iter().map(|c| c.index).collect())
+        .collect();
+    let group_cases: Vec<Case> = (0..groups.len())
+        .map(|index| Case {
+            index,
+            levels: vec![],
+        })
+        .collect();
+    let results = run_parallel(
+        &group_cases,
+        threads,
+        |g| run_cases(dir, &p, &groups[g.index]),
+        |g, _| {
+            if let Some(b) = &bar {
+                b.inc(groups[g.index].len() as u64);
+            }
+        },
+    );
     if let Some(b) = &bar {
         b.finish_and_clear();
     }

@@ -772,11 +772,14 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
         (MeshLaw::Paper, 1e-7, 2e-3),
         (MeshLaw::Exact, 1e-7, 2e-3),
     ] {
-        // Batches [1-4], [5-8] and [5, 6, kicked] (one lane left empty).
-        let mut models: Vec<GearPairModel> = (1..=8)
-            .chain([5, 6])
-            .map(|s| model(paper_system(s, law)))
-            .collect();
+        // Batches [1-4], [5-8] and [5 slower, 6 faster, kicked] (one lane
+        // left empty; the lanes of the last batch run at different speeds).
+        let mut models: Vec<GearPairModel> = (1..=8).map(|s| model(paper_system(s, law))).collect();
+        for (sim, scale) in [(5, 0.7), (6, 1.3)] {
+            let mut p = paper_system(sim, law);
+            p.speeds = p.speeds.map(|w| w * scale);
+            models.push(model(p));
+        }
         let mut k = kick.clone();
         k.mesh_law = law;
         models.push(model(k));

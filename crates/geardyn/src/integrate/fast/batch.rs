@@ -363,6 +363,7 @@ struct Consts {
     weights: [[f64; LANES]; NDOF],
     me: [[f64; LANES]; 2],
     gravity: [[f64; LANES]; 2],
+    speeds: [[f64; LANES]; 2],
     half_backlash: [f64; LANES],
     rot_rate_offset: [f64; LANES],
     damping_factor: [f64; LANES],
@@ -382,6 +383,10 @@ impl Consts {
             gravity: [
                 gather(lanes, |k| k.gravity[0]),
                 gather(lanes, |k| k.gravity[1]),
+            ],
+            speeds: [
+                gather(lanes, |k| k.speeds[0]),
+                gather(lanes, |k| k.speeds[1]),
             ],
             half_backlash: gather(lanes, |k| k.half_backlash),
             rot_rate_offset: gather(lanes, |k| k.rot_rate_offset),
@@ -406,6 +411,7 @@ impl Consts {
         for i in 0..2 {
             self.me[i][l] = self.me[i][src];
             self.gravity[i][l] = self.gravity[i][src];
+            self.speeds[i][l] = self.speeds[i][src];
         }
         for a in [
             &mut self.half_backlash,
@@ -450,6 +456,8 @@ pub(in crate::integrate) struct Batch<'a, 'b> {
     /// recomputations) and their current (sin, cos), advanced together.
     rot_index: u64,
     rot: [([Rotor; LANES], V, V); 2],
+    /// Per gear, the lanes' (cos, sin) of Omega dt.
+    rot_step: [([f64; LANES], [f64; LANES]); 2],
     /// Per gear, the lanes' constant 1 / Schur complement where every lane has one.
     schur_inv_const: [Option<[f64; LANES]>; 2],
 }
@@ -478,7 +486,6 @@ impl<'a, 'b> Batch<'a, 'b> {
                 && k.cg == first.cg
                 && k.rb == first.rb
                 && k.inv_d0 == first.inv_d0
-                && k.speeds == first.speeds
                 && k.shape.sin_a0 == first.shape.sin_a0
                 && k.shape.cos_a0 == first.shape.cos_a0
                 && k.shape.rsum == first.shape.rsum
@@ -516,7 +523,15 @@ impl<'a, 'b> Batch<'a, 'b> {
                 .collect();
             (c.len() == LANES).then(|| std::array::from_fn(|l| c[l]))
         });
+        let rot_step = [0, 1].map(|i| {
+            let r = rotors(i);
+            (
+                std::array::from_fn(|l| r[l].step_cos),
+                std::array::from_fn(|l| r[l].step_sin),
+            )
+        });
         Some(Batch {
+            rot_step,
             schur_inv_const,
             rot_index: lanes[0].rotors[0].index,
             rot: [start(0), start(1)],
@@ -568,7 +583,6 @@ impl<'a, 'b> Batch<'a, 'b> {
         let k0 = &self.lanes[0];
         let sh = k0.shape;
         let [rb0, rb1] = k0.rb;
-        let speed0 = k0.speeds[0];
         let inv_d0 = splat(k0.inv_d0);
         let t = m as f64 * self.dt;
         let ex = mul(sub(q[3], q[0]), inv_d0);
@@ -629,7 +643,7 @@ impl<'a, 'b> Batch<'a, 'b> {
         // ge is false for NaN, as the scalar kernel's test.
         ok = and(ok, ge(add(dte, bt), splat(BACK_MARGIN)));
         let shift = if self.paper { splat(0.0) } else { dpsi };
-        let angle = fma(splat(speed0), splat(t), add(q[2], shift));
+        let angle = fma(from_lanes(self.k.speeds[0]), splat(t), add(q[2], shift));
         let k = self.stiffness(angle, p[DLINE].eval(ds));
         let c = mul(
             from_lanes(self.k.damping_factor),
@@ -710,7 +724,10 @@ impl<'a, 'b> Batch<'a, 'b> {
             for g in 0..2 {
                 let (rs, s, c) = &mut self.rot[g];
                 if next {
-                    let (sc, ss) = (splat(rs[0].step_cos), splat(rs[0].step_sin));
+                    let (sc, ss) = (
+                        from_lanes(self.rot_step[g].0),
+                        from_lanes(self.rot_step[g].1),
+                    );
                     let (s0, c0) = (*s, *c);
                     *s = add(mul(s0, sc), mul(c0, ss));
                     *c = sub(mul(c0, sc), mul(s0, ss));
@@ -830,12 +847,11 @@ impl<'a, 'b> Batch<'a, 'b> {
             b[i] = fma(neg(force), lin.g[i], sub(from_lanes(self.k.fext[i]), r));
         }
         let mut x = if self.unbalance {
-            let speeds = self.lanes[0].speeds;
             for i in 0..2 {
                 let o = 3 * i;
                 let me = from_lanes(self.k.me[i]);
                 let (s, c) = lin.trig[i];
-                let w = add(splat(speeds[i]), v1[o + 2]);
+                let w = add(from_lanes(self.k.speeds[i]), v1[o + 2]);
                 let w2 = mul(w, w);
                 b[o] = add(b[o], mul(me, add(mul(a1[o + 2], s), mul(w2, c))));
                 b[o + 1] = sub(b[o + 1], mul(me, sub(mul(a1[o + 2], c), mul(w2, s))));
@@ -1223,6 +1239,8 @@ impl<'a, 'b> Batch<'a, 'b> {
             c[l] = c[src];
         }
         for g in 0..2 {
+            self.rot_step[g].0[l] = self.rot_step[g].0[src];
+            self.rot_step[g].1[l] = self.rot_step[g].1[src];
             let (rs, sv, cv) = &mut self.rot[g];
             rs[l] = rs[src];
             let (mut a, mut b) = (lanes_plain(*sv), lanes_plain(*cv));
