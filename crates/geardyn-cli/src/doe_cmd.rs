@@ -5,7 +5,8 @@ use crate::simulate_cmd::lib_error;
 use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{
-    full_factorial, level_means, run_parallel, two_level_effects, Case, Factor,
+    cases_per_batch, full_factorial, level_means, numbered, run_parallel, two_level_effects, Case,
+    Factor,
 };
 use geardyn::analysis::paper::{run_and_analyse_batch, SpectralRun, CHANNELS};
 use geardyn::analysis::spectrum::Window;
@@ -306,12 +307,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         .filter(|c| reused[c.index].is_none())
         .map(|c| c.index)
         .collect();
-    let workers = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
-    let per_group = pending.len().div_ceil(workers.max(1)).clamp(1, 4);
+    let per_group = cases_per_batch(pending.len(), threads);
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for &i in &pending {
         match groups.last_mut() {
@@ -319,12 +315,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             _ => groups.push(vec![i]),
         }
     }
-    let group_cases: Vec<Case> = (0..groups.len())
-        .map(|index| Case {
-            index,
-            levels: Vec::new(),
-        })
-        .collect();
+    let group_cases = numbered(groups.len());
     let outputs = run_parallel(
         &group_cases,
         threads,

@@ -6,7 +6,9 @@ use crate::config::{self, input_error, Config, Loaded};
 use crate::doe_cmd::{fnv1a, load_base, parse_window, set_key, AnalysisConfig};
 use crate::stiffness_cmd::write_atomic;
 use anyhow::{anyhow, Context, Result};
-use geardyn::analysis::doe::{full_factorial, run_parallel, Case, Factor};
+use geardyn::analysis::doe::{
+    cases_per_batch, full_factorial, numbered, run_parallel, Case, Factor,
+};
 use geardyn::analysis::paper::{
     natural_frequencies, run_and_analyse, run_and_analyse_batch, Analysed, SpectralRun, CHANNELS,
 };
@@ -490,22 +492,12 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
     }
     let clock = std::time::Instant::now();
     // Groups of up to four cases, as many groups as threads.
-    let workers = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
-    let per_group = todo.len().div_ceil(workers.max(1)).clamp(1, 4);
+    let per_group = cases_per_batch(todo.len(), threads);
     let groups: Vec<Vec<usize>> = todo
         .chunks(per_group)
         .map(|g| g.iter().map(|c| c.index).collect())
         .collect();
-    let group_cases: Vec<Case> = (0..groups.len())
-        .map(|index| Case {
-            index,
-            levels: vec![],
-        })
-        .collect();
+    let group_cases = numbered(groups.len());
     let results = run_parallel(
         &group_cases,
         threads,

@@ -66,6 +66,29 @@ pub fn run_parallel<T: Send, E: Send>(
     }
 }
 
+/// `n` cases numbered 0 to n - 1 without levels: the jobs of [`run_parallel`]
+/// when it runs groups of cases (batches) rather than single cases.
+pub fn numbered(n: usize) -> Vec<Case> {
+    (0..n)
+        .map(|index| Case {
+            index,
+            levels: Vec::new(),
+        })
+        .collect()
+}
+
+/// How many of `cases` simulations to step together per batch on `threads`
+/// threads (0: all cores): up to four, but few enough that every thread gets a
+/// batch (a batch's results equal single runs, so this only sets the speed).
+pub fn cases_per_batch(cases: usize, threads: usize) -> usize {
+    let workers = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    cases.div_ceil(workers.max(1)).clamp(1, 4)
+}
+
 /// Main effect of a two-level factor and two-factor interactions, by contrasts
 /// (Montgomery, Design and Analysis of Experiments, ch. 6): effect = mean of the
 /// response at the high level minus the mean at the low level; the AB

@@ -1,7 +1,7 @@
 //! The founding paper's design of experiments (Tables 2 and 3): eight
 //! simulations, the highest DFT peak of each translation.
 
-use super::doe::{full_factorial, run_parallel, Case, Factor};
+use super::doe::{full_factorial, numbered, run_parallel, Case, Factor};
 use super::spectrum::{amplitude_spectrum, Spectrum, Window};
 use crate::error::{Error, Result};
 use crate::integrate::{
@@ -397,13 +397,8 @@ pub fn reproduce(
     // Fixed steps: up to four simulations per batch, as many batches as
     // threads (a batch's results equal the one-by-one results bit for bit, so
     // the grouping does not change the table).
-    let workers = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
     let per_batch = if opts.run.adaptive.is_none() {
-        cases.len().div_ceil(workers.max(1)).clamp(1, 4)
+        super::doe::cases_per_batch(cases.len(), threads)
     } else {
         1
     };
@@ -412,12 +407,7 @@ pub fn reproduce(
         .chunks(per_batch)
         .map(|c| c.to_vec())
         .collect();
-    let group_cases: Vec<Case> = (0..groups.len())
-        .map(|index| Case {
-            index,
-            levels: Vec::new(),
-        })
-        .collect();
+    let group_cases = numbered(groups.len());
     let results = run_parallel(
         &group_cases,
         threads,
