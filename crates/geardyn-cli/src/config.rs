@@ -229,6 +229,21 @@ pub struct IntegratorConfig {
     pub initial_u: Option<[f64; 6]>,
     /// Initial velocity perturbations (m/s, rad/s) for `given`.
     pub initial_v: Option<[f64; 6]>,
+    /// Fixed steps: `specialised` (default, the fast kernel) or `reference`
+    /// (the general residual and tangent, for cross-checks).
+    #[serde(default)]
+    pub kernel: KernelConfig,
+}
+
+/// `integrator.kernel`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelConfig {
+    /// The specialised kernel where it applies.
+    #[default]
+    Specialised,
+    /// Always the reference stepper.
+    Reference,
 }
 
 /// `[pair]`: module, rack and mounting.
@@ -851,6 +866,10 @@ impl Loaded {
                 record_every: k.round() as u64,
                 newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
                 progress_every: ((steps / 1000.0) as u64).max(1000),
+                kernel: match int.kernel {
+                    KernelConfig::Specialised => geardyn::integrate::Kernel::Specialised,
+                    KernelConfig::Reference => geardyn::integrate::Kernel::Reference,
+                },
                 ..Settings::default()
             },
             // Adaptive: dt becomes the output interval, records every step of it.

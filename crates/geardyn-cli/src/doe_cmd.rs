@@ -167,6 +167,7 @@ fn peaks_json(a: &geardyn::analysis::paper::Analysed) -> serde_json::Value {
         "frequency_rad_s": a.peaks.map(|p| p.frequency),
         "interpolated_frequency_rad_s": a.peaks.map(|p| p.interpolated_frequency),
         "steps": a.stats.steps,
+        "kernel_steps": a.stats.kernel_steps,
         "newton_iterations": a.stats.newton_iterations,
         "contact_losses": a.stats.contact_losses,
         "wall_time_s": a.stats.wall_time_s,

@@ -300,6 +300,7 @@ fn case_json(r: &CaseResult) -> serde_json::Value {
         "mesh_frequency_rad_s": r.mesh_frequency,
         "steps": r.stats.steps,
         "rejected_steps": r.stats.rejected_steps,
+        "kernel_steps": r.stats.kernel_steps,
         "newton_iterations": r.stats.newton_iterations,
         "contact_losses": r.stats.contact_losses,
         "wall_time_s": r.stats.wall_time_s,

@@ -85,6 +85,7 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
             info["status"] = json!("ok");
             info["stats"] = json!({
                 "steps": st.steps,
+                "kernel_steps": st.kernel_steps,
                 "newton_iterations": st.newton_iterations,
                 "max_newton_iterations_in_a_step": st.max_newton_iterations,
                 "contact_losses": st.contact_losses,

@@ -644,3 +644,58 @@ fn more_bad_dynamic_inputs_name_their_field() {
         );
     }
 }
+
+#[test]
+fn the_reference_kernel_can_be_chosen_and_agrees() {
+    let dir = tmp("kernel_choice");
+    let run = |name: &str, edit: &dyn Fn(String) -> String| {
+        let sub = dir.join(name);
+        std::fs::create_dir_all(&sub).unwrap();
+        let cfg = fast_sim1(&sub, edit);
+        let out = sub.join("out");
+        let o = geardyn(&[
+            "simulate",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        (o, out)
+    };
+    let (o, fast) = run("specialised", &|s| s);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (o, reference) = run("reference", &|s| {
+        s.replace(
+            "initial = \"static\"",
+            "initial = \"static\"\nkernel = \"reference\"",
+        )
+    });
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stats = |out: &PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
+    };
+    assert_eq!(stats(&fast)["stats"]["kernel_steps"], 20000);
+    assert_eq!(stats(&reference)["stats"]["kernel_steps"], 0);
+    let y = |out: &PathBuf| -> Vec<f64> {
+        let f = std::fs::File::open(out.join("response.npz")).unwrap();
+        let mut zip = zip::ZipArchive::new(f).unwrap();
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut zip.by_name("y_p_m.npy").unwrap(), &mut bytes).unwrap();
+        read_npy_f64(&bytes)
+    };
+    let (a, b) = (y(&fast), y(&reference));
+    assert_eq!(a.len(), b.len());
+    for (x, z) in a.iter().zip(&b) {
+        assert!((x - z).abs() <= 1e-12 * z.abs().max(1e-6), "{x} vs {z}");
+    }
+    // A kernel that does not exist is bad input naming the field.
+    let (o, _) = run("bad", &|s| {
+        s.replace(
+            "initial = \"static\"",
+            "initial = \"static\"\nkernel = \"fastest\"",
+        )
+    });
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("kernel"), "{err}");
+}
