@@ -269,10 +269,9 @@ fn read_npy_f64(bytes: &[u8]) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn simulate_writes_csv_npz_and_json() {
-    let dir = tmp("simulate");
-    let cfg = fast_sim1(&dir, |s| s);
+/// Runs `geardyn simulate` on the fast simulation 1 (edited) into `dir/out`.
+fn simulate_fast(dir: &Path, edit: impl Fn(String) -> String) -> (Output, PathBuf) {
+    let cfg = fast_sim1(dir, edit);
     let out = dir.join("out");
     let o = geardyn(&[
         "simulate",
@@ -281,6 +280,22 @@ fn simulate_writes_csv_npz_and_json() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
+    (o, out)
+}
+
+/// One channel of `response.npz`.
+fn npz_channel(out: &Path, name: &str) -> Vec<f64> {
+    let f = std::fs::File::open(out.join("response.npz")).unwrap();
+    let mut zip = zip::ZipArchive::new(f).unwrap();
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut zip.by_name(name).unwrap(), &mut bytes).unwrap();
+    read_npy_f64(&bytes)
+}
+
+#[test]
+fn simulate_writes_csv_npz_and_json() {
+    let dir = tmp("simulate");
+    let (o, out) = simulate_fast(&dir, |s| s);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("response.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
@@ -292,11 +307,7 @@ fn simulate_writes_csv_npz_and_json() {
         .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
         .collect();
     // The NPZ holds the same channel, at full precision.
-    let f = std::fs::File::open(out.join("response.npz")).unwrap();
-    let mut zip = zip::ZipArchive::new(f).unwrap();
-    let mut bytes = Vec::new();
-    std::io::Read::read_to_end(&mut zip.by_name("y_p_m.npy").unwrap(), &mut bytes).unwrap();
-    let y = read_npy_f64(&bytes);
+    let y = npz_channel(&out, "y_p_m.npy");
     assert_eq!(y.len(), 201);
     for (a, b) in y.iter().zip(&y_csv) {
         assert!((a - b).abs() <= 1e-11 * a.abs());
@@ -651,16 +662,7 @@ fn the_reference_kernel_can_be_chosen_and_agrees() {
     let run = |name: &str, edit: &dyn Fn(String) -> String| {
         let sub = dir.join(name);
         std::fs::create_dir_all(&sub).unwrap();
-        let cfg = fast_sim1(&sub, edit);
-        let out = sub.join("out");
-        let o = geardyn(&[
-            "simulate",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
-        (o, out)
+        simulate_fast(&sub, edit)
     };
     let (o, fast) = run("specialised", &|s| s);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -676,14 +678,10 @@ fn the_reference_kernel_can_be_chosen_and_agrees() {
     };
     assert_eq!(stats(&fast)["stats"]["kernel_steps"], 20000);
     assert_eq!(stats(&reference)["stats"]["kernel_steps"], 0);
-    let y = |out: &PathBuf| -> Vec<f64> {
-        let f = std::fs::File::open(out.join("response.npz")).unwrap();
-        let mut zip = zip::ZipArchive::new(f).unwrap();
-        let mut bytes = Vec::new();
-        std::io::Read::read_to_end(&mut zip.by_name("y_p_m.npy").unwrap(), &mut bytes).unwrap();
-        read_npy_f64(&bytes)
-    };
-    let (a, b) = (y(&fast), y(&reference));
+    let (a, b) = (
+        npz_channel(&fast, "y_p_m.npy"),
+        npz_channel(&reference, "y_p_m.npy"),
+    );
     assert_eq!(a.len(), b.len());
     for (x, z) in a.iter().zip(&b) {
         assert!((x - z).abs() <= 1e-12 * z.abs().max(1e-6), "{x} vs {z}");
