@@ -389,11 +389,13 @@ pub(super) struct FastNewmark<'a> {
 
 impl<'a> FastNewmark<'a> {
     /// The kernel for `model` and `settings`, or None where it does not apply
-    /// (generalized-alpha, adaptive steps, no mesh).
+    /// (generalized-alpha, adaptive steps, no mesh); its local polynomials are
+    /// fitted about the displacements `start`.
     pub(super) fn new(
         model: &'a GearPairModel,
         settings: &Settings,
         stepper: &Stepper,
+        start: &Vec6,
     ) -> Option<Self> {
         let p = &model.params;
         let (gamma, beta) = match settings.method {
@@ -489,7 +491,14 @@ impl<'a> FastNewmark<'a> {
             weights: stepper.weights,
             me,
             gravity: g,
-            polys: Polys::fit(&shape, 0.0, 0.0),
+            polys: {
+                let ex = (start[3] - start[0]) / d0;
+                let ey = (start[4] - start[1]) / d0;
+                let sigma = ex * (2.0 + ex) + ey * ey;
+                let ok = sigma.is_finite() && sigma > -0.5 && ex.abs() < 0.5;
+                let (sc, ec) = if ok { (sigma, ex) } else { (0.0, 0.0) };
+                Polys::fit(&shape, sc, ec)
+            },
             shape,
             rotors: [
                 Rotor::new(p.speeds[0], p.unbalance[0].phase, dt),

@@ -712,7 +712,7 @@ pub fn simulate(
     if settings.record_every > 0 {
         record(model, 0.0, &u, &v, &mut stats, sink)?;
     }
-    if let Some(mut kernel) = fast::FastNewmark::new(model, settings, &stepper) {
+    if let Some(mut kernel) = fast::FastNewmark::new(model, settings, &stepper, &u) {
         kernel.run(fast::Run {
             settings,
             stepper: &stepper,
@@ -821,16 +821,6 @@ fn simulate_chunk(
     {
         let clock = Instant::now();
         let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
-        let mut lanes = Vec::new();
-        for (m, st) in models.iter().zip(&steppers) {
-            match fast::FastNewmark::new(m, settings, st) {
-                Some(k) => lanes.push(k),
-                None => return one_by_one(sinks),
-            }
-        }
-        let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
-            return one_by_one(sinks);
-        };
         // Initial states; a model that cannot start gets its error now and the
         // whole chunk goes one by one (rare: it only happens for bad inputs).
         let mut states = Vec::new();
@@ -848,6 +838,16 @@ fn simulate_chunk(
                 Err(_) => return one_by_one(sinks),
             }
         }
+        let mut lanes = Vec::new();
+        for ((m, st), s) in models.iter().zip(&steppers).zip(&states) {
+            match fast::FastNewmark::new(m, settings, st, &s.0) {
+                Some(k) => lanes.push(k),
+                None => return one_by_one(sinks),
+            }
+        }
+        let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
+            return one_by_one(sinks);
+        };
         let n_steps = settings.steps();
         let mut stats = vec![Stats::default(); models.len()];
         let mut results: Vec<Result<()>> = (0..models.len()).map(|_| Ok(())).collect();
