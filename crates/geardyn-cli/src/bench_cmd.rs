@@ -3,8 +3,7 @@
 use anyhow::Result;
 use geardyn::analysis::paper::{reproduce, PaperOptions, SpectralRun};
 use geardyn::integrate::{
-    simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
-    RecordSink, Settings,
+    simulate, static_equilibrium, Adaptive, InitialCondition, Kernel, Record, RecordSink, Settings,
 };
 use geardyn::model::{GearPairModel, MeshLaw};
 use geardyn::presets::paper_system;
@@ -50,42 +49,6 @@ fn ns_per_step(
     Ok(median(times))
 }
 
-/// Median ns per step and simulation of the paper's simulations 1 to 4 stepped
-/// together by `simulate_batch` (`steps` steps each, dt = 1e-9, one thread).
-fn ns_per_step_batch(law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
-    let models = (1..=4)
-        .map(|sim| GearPairModel::new(paper_system(sim, law)))
-        .collect::<geardyn::Result<Vec<_>>>()?;
-    let refs: Vec<&GearPairModel> = models.iter().collect();
-    let ics = models
-        .iter()
-        .map(|m| {
-            Ok(InitialCondition::Given {
-                u: static_equilibrium(m)?,
-                v: [0.0; 6],
-            })
-        })
-        .collect::<geardyn::Result<Vec<_>>>()?;
-    let s = Settings {
-        dt: 1e-9,
-        duration: steps as f64 * 1e-9,
-        record_every: 0,
-        ..Default::default()
-    };
-    let mut times = Vec::new();
-    for _ in 0..repeats {
-        let mut sinks = [Null, Null, Null, Null];
-        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
-            sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
-        let t = std::time::Instant::now();
-        for r in simulate_batch(&refs, &s, &ics, &mut dyn_sinks) {
-            r?;
-        }
-        times.push(t.elapsed().as_secs_f64() / (4 * steps) as f64 * 1e9);
-    }
-    Ok(median(times))
-}
-
 fn peak_memory_kib() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     s.lines()
@@ -107,8 +70,6 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
     let r = Kernel::Reference;
     let paper_ref = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, r)?;
     let exact_ref = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, r)?;
-    let paper_batch = ns_per_step_batch(MeshLaw::Paper, steps, repeats)?;
-    let exact_batch = ns_per_step_batch(MeshLaw::Exact, steps, repeats)?;
     let mut repro = Vec::new();
     for threads in [1usize, 2] {
         let opts = PaperOptions {
@@ -145,8 +106,6 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         "ns_per_step_exact_form_recording_every_step": exact_rec,
         "ns_per_step_paper_form_reference_stepper": paper_ref,
         "ns_per_step_exact_form_reference_stepper": exact_ref,
-        "ns_per_step_paper_form_batch_of_4_sims_1_to_4": paper_batch,
-        "ns_per_step_exact_form_batch_of_4_sims_1_to_4": exact_batch,
         "recording_cost_ns_per_record": exact_rec - exact,
         "steps_per_measurement": steps,
         "repeats": repeats,
@@ -168,12 +127,6 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         );
         println!("| ns per step, paper form, reference stepper | {paper_ref:.1} |");
         println!("| ns per step, exact form, reference stepper | {exact_ref:.1} |");
-        println!(
-            "| ns per step and simulation, paper form, sims 1-4 as one batch | {paper_batch:.1} |"
-        );
-        println!(
-            "| ns per step and simulation, exact form, sims 1-4 as one batch | {exact_batch:.1} |"
-        );
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
         }

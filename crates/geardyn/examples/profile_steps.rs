@@ -1,5 +1,6 @@
 //! Runs 20,000 Newmark steps of the paper's simulation 1 (dt = 1e-9, exact form)
-//! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps`.
+//! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps [paper|exact] [SIM]`
+//! (simulation 1 unless SIM is given).
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -9,7 +10,11 @@ fn main() {
     } else {
         MeshLaw::Exact
     };
-    let m = GearPairModel::new(paper_system(1, law)).unwrap();
+    let sim = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(1);
+    let m = GearPairModel::new(paper_system(sim, law)).unwrap();
     let u = static_equilibrium(&m).unwrap();
     let s = Settings {
         dt: 1e-9,

@@ -105,6 +105,23 @@ pub fn sin_cos_by<A: MulAdd>(d: f64) -> (f64, f64) {
     }
 }
 
+/// [`sin_cos_by`] with a shorter series for |d| < 1e-4 (the rotation
+/// deviations of the shafts): d - d^3/6 + d^5/120 and 1 - d^2/2 + d^4/24, the
+/// first omitted terms below 2e-28 and 2e-27 of the result.
+#[inline(always)]
+pub fn sin_cos_small_by<A: MulAdd>(d: f64) -> (f64, f64) {
+    if d.abs() < 1e-4 {
+        let d2 = d * d;
+        let s = A::mul_add(-d2, 1.0 / 120.0, 1.0 / 6.0);
+        let s = A::mul_add(-d2, s, 1.0);
+        let c = A::mul_add(-d2, 1.0 / 24.0, 0.5);
+        let c = A::mul_add(-d2, c, 1.0);
+        (d * s, c)
+    } else {
+        sin_cos_by::<A>(d)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,6 +142,11 @@ mod tests {
                 assert!(close(atan_by::<Separate>(v), v.atan()), "atan_by {v}");
                 let (s, c) = sin_cos_by::<Separate>(v);
                 assert!(close(s, v.sin()) && close(c, v.cos()), "sin_cos_by {v}");
+                let (s, c) = sin_cos_small_by::<Separate>(v);
+                assert!(
+                    close(s, v.sin()) && close(c, v.cos()),
+                    "sin_cos_small_by {v}"
+                );
             }
             x *= 1.013;
         }

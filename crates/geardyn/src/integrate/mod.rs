@@ -9,7 +9,7 @@ use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 use std::time::Instant;
 
 mod fast;
-pub use fast::{Kernel, LocalPoly, EX_HALF_WIDTH, SIGMA_HALF_WIDTH};
+pub use fast::{Kernel, LocalGeometry, GEO_DEGREE, GEO_HALF_WIDTH};
 
 /// The time-stepping scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -751,12 +751,9 @@ pub fn simulate(
 }
 
 /// Integrates several models with the same settings, each from its own
-/// initial condition into its own sink, as [`simulate`] does one by one; with
-/// fixed Newmark steps, on a processor with AVX2 and FMA, groups of three or
-/// four are stepped together, one per SIMD lane of the specialised kernel (a
-/// lane's results equal those of [`simulate`] bit for bit). Each result is
-/// that model's own; a failing model does not stop the others. The wall time
-/// of a batch is reported for each of its models.
+/// initial condition into its own sink, one after another in this thread, as
+/// [`simulate`] does: each result is that model's own, and a failing model
+/// does not stop the others.
 pub fn simulate_batch(
     models: &[&GearPairModel],
     settings: &Settings,
@@ -782,107 +779,12 @@ pub fn simulate_batch(
     if let Err(e) = settings.validate() {
         return (0..n).map(|_| Err(e.clone())).collect();
     }
-    let mut results: Vec<Result<Stats>> = Vec::with_capacity(n);
-    let mut start = 0;
-    for chunk in models.chunks(4) {
-        let sinks = &mut sinks[start..start + chunk.len()];
-        let ics = &ics[start..start + chunk.len()];
-        start += chunk.len();
-        results.extend(simulate_chunk(chunk, settings, ics, sinks));
-    }
-    results
-}
-
-/// Up to four models of [`simulate_batch`]: batched when the kernel applies to
-/// all of them alike, one by one otherwise.
-fn simulate_chunk(
-    models: &[&GearPairModel],
-    settings: &Settings,
-    ics: &[InitialCondition],
-    sinks: &mut [&mut dyn RecordSink],
-) -> Vec<Result<Stats>> {
-    let one_by_one = |sinks: &mut [&mut dyn RecordSink]| {
-        models
-            .iter()
-            .zip(ics)
-            .zip(sinks.iter_mut())
-            .map(|((m, ic), sink)| simulate(m, settings, ic, &mut **sink))
-            .collect::<Vec<_>>()
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    return one_by_one(sinks);
-    // A batch step costs about as much as two single steps where the vector
-    // units split 256-bit operations in two (Zen 1): it pays from three models.
-    #[cfg(target_arch = "x86_64")]
-    if models.len() < 3 {
-        return one_by_one(sinks);
-    }
-    #[cfg(target_arch = "x86_64")]
-    {
-        let clock = Instant::now();
-        let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
-        // Initial states; a model that cannot start gets its error now and the
-        // whole chunk goes one by one (rare: it only happens for bad inputs).
-        let mut states = Vec::new();
-        let mut last = Vec::new();
-        for (i, m) in models.iter().enumerate() {
-            let start = initial_state(m, &ics[i]).and_then(|(u, v)| {
-                let a = steppers[i].acceleration(0.0, &u, &v, 0)?;
-                Ok((u, v, a))
-            });
-            match start {
-                Ok(s) => {
-                    last.push(m.mesh_state(0.0, &s.0, &s.1, None).contact);
-                    states.push(s);
-                }
-                Err(_) => return one_by_one(sinks),
-            }
-        }
-        let mut lanes = Vec::new();
-        for ((m, st), s) in models.iter().zip(&steppers).zip(&states) {
-            match fast::FastNewmark::new(m, settings, st, &s.0) {
-                Some(k) => lanes.push(k),
-                None => return one_by_one(sinks),
-            }
-        }
-        let Some(mut batch) = fast::batch::Batch::new(&mut lanes) else {
-            return one_by_one(sinks);
-        };
-        let n_steps = settings.steps();
-        let mut stats = vec![Stats::default(); models.len()];
-        let mut results: Vec<Result<()>> = (0..models.len()).map(|_| Ok(())).collect();
-        for (i, m) in models.iter().enumerate() {
-            if settings.record_every > 0 {
-                let (u, v, _) = states[i];
-                if let Err(e) = record(m, 0.0, &u, &v, &mut stats[i], &mut *sinks[i]) {
-                    results[i] = Err(e);
-                }
-            }
-        }
-        batch.run(fast::batch::BatchRun {
-            settings,
-            steppers: &steppers,
-            states: &mut states,
-            stats: &mut stats,
-            last: &mut last,
-            sinks,
-            results: &mut results,
-            n_steps,
-        });
-        let wall = clock.elapsed().as_secs_f64();
-        results
-            .into_iter()
-            .zip(stats)
-            .zip(sinks.iter_mut())
-            .map(|((r, mut st), sink)| {
-                r.map(|()| {
-                    sink.progress(n_steps, n_steps);
-                    st.wall_time_s = wall;
-                    st
-                })
-            })
-            .collect()
-    }
+    models
+        .iter()
+        .zip(ics)
+        .zip(sinks.iter_mut())
+        .map(|((m, ic), sink)| simulate(m, settings, ic, &mut **sink))
+        .collect()
 }
 
 /// Pinion angle that sets the mesh phase (as in [`GearPairModel::mesh_state`]).
