@@ -3,7 +3,8 @@
 use anyhow::Result;
 use geardyn::analysis::paper::{reproduce, PaperOptions, SpectralRun};
 use geardyn::integrate::{
-    simulate, static_equilibrium, Adaptive, InitialCondition, Kernel, Record, RecordSink, Settings,
+    simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
+    RecordSink, Settings,
 };
 use geardyn::model::{GearPairModel, MeshLaw};
 use geardyn::presets::paper_system;
@@ -49,6 +50,44 @@ fn ns_per_step(
     Ok(median(times))
 }
 
+/// Median ns per step and simulation of the paper's simulations `sims` (four
+/// of them) stepped together by `simulate_batch` (`steps` steps each,
+/// dt = 1e-9, one thread).
+fn ns_per_step_batch(sims: [usize; 4], law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
+    let models = sims
+        .iter()
+        .map(|&sim| GearPairModel::new(paper_system(sim, law)))
+        .collect::<geardyn::Result<Vec<_>>>()?;
+    let refs: Vec<&GearPairModel> = models.iter().collect();
+    let ics = models
+        .iter()
+        .map(|m| {
+            Ok(InitialCondition::Given {
+                u: static_equilibrium(m)?,
+                v: [0.0; 6],
+            })
+        })
+        .collect::<geardyn::Result<Vec<_>>>()?;
+    let s = Settings {
+        dt: 1e-9,
+        duration: steps as f64 * 1e-9,
+        record_every: 0,
+        ..Default::default()
+    };
+    let mut times = Vec::new();
+    for _ in 0..repeats {
+        let mut sinks = [Null, Null, Null, Null];
+        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+            sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+        let t = std::time::Instant::now();
+        for r in simulate_batch(&refs, &s, &ics, &mut dyn_sinks) {
+            r?;
+        }
+        times.push(t.elapsed().as_secs_f64() / (4 * steps) as f64 * 1e9);
+    }
+    Ok(median(times))
+}
+
 fn peak_memory_kib() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     s.lines()
@@ -70,6 +109,10 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
     let r = Kernel::Reference;
     let paper_ref = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, r)?;
     let exact_ref = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, r)?;
+    let paper_batch = ns_per_step_batch([1, 5, 1, 5], MeshLaw::Paper, steps, repeats)?;
+    let exact_batch = ns_per_step_batch([1, 5, 1, 5], MeshLaw::Exact, steps, repeats)?;
+    let paper_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Paper, steps, repeats)?;
+    let exact_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Exact, steps, repeats)?;
     let mut repro = Vec::new();
     for threads in [1usize, 2] {
         let opts = PaperOptions {
@@ -106,6 +149,10 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         "ns_per_step_exact_form_recording_every_step": exact_rec,
         "ns_per_step_paper_form_reference_stepper": paper_ref,
         "ns_per_step_exact_form_reference_stepper": exact_ref,
+        "ns_per_step_paper_form_batch_of_4_sims_1_5_1_5": paper_batch,
+        "ns_per_step_exact_form_batch_of_4_sims_1_5_1_5": exact_batch,
+        "ns_per_step_paper_form_batch_of_4_sims_2_3_4_6": paper_batch_unb,
+        "ns_per_step_exact_form_batch_of_4_sims_2_3_4_6": exact_batch_unb,
         "recording_cost_ns_per_record": exact_rec - exact,
         "steps_per_measurement": steps,
         "repeats": repeats,
@@ -127,6 +174,10 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         );
         println!("| ns per step, paper form, reference stepper | {paper_ref:.1} |");
         println!("| ns per step, exact form, reference stepper | {exact_ref:.1} |");
+        println!("| ns per step and simulation, paper form, sims 1, 5, 1, 5 as one batch | {paper_batch:.1} |");
+        println!("| ns per step and simulation, exact form, sims 1, 5, 1, 5 as one batch | {exact_batch:.1} |");
+        println!("| ns per step and simulation, paper form, sims 2, 3, 4, 6 (unbalance) as one batch | {paper_batch_unb:.1} |");
+        println!("| ns per step and simulation, exact form, sims 2, 3, 4, 6 (unbalance) as one batch | {exact_batch_unb:.1} |");
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
         }

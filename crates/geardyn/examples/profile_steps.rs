@@ -1,6 +1,7 @@
 //! Runs 20,000 Newmark steps of the paper's simulation 1 (dt = 1e-9, exact form)
 //! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps [paper|exact] [SIM]`
-//! (simulation 1 unless SIM is given).
+//! (simulation 1 unless SIM is given); with a third argument `batch`, four copies
+//! of it as one batch.
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -22,14 +23,21 @@ fn main() {
         record_every: 0,
         ..Default::default()
     };
+    let ic = InitialCondition::Given { u, v: [0.0; 6] };
+    if std::env::args().nth(3).as_deref() == Some("batch") {
+        let mut sinks: Vec<Vec<Record>> = vec![Vec::new(); 4];
+        let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+            sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+        let r = simulate_batch(&[&m, &m, &m, &m], &s, &[ic, ic, ic, ic], &mut dyn_sinks);
+        let st = r[0].as_ref().unwrap();
+        println!(
+            "batch: {} steps, {} kernel steps",
+            st.steps, st.kernel_steps
+        );
+        return;
+    }
     let mut sink: Vec<Record> = Vec::new();
-    let st = simulate(
-        &m,
-        &s,
-        &InitialCondition::Given { u, v: [0.0; 6] },
-        &mut sink,
-    )
-    .unwrap();
+    let st = simulate(&m, &s, &ic, &mut sink).unwrap();
     println!(
         "{} steps, {} Newton iterations",
         st.steps, st.newton_iterations

@@ -46,6 +46,8 @@ pub fn sin_cos(d: f64) -> (f64, f64) {
 /// a * b + c as the hot loop computes it: fused into one FMA instruction
 /// (one rounding) or as a multiply and an add.
 pub trait MulAdd {
+    /// Whether a * b + c is rounded once (fused).
+    const FUSED: bool;
     /// a * b + c.
     fn mul_add(a: f64, b: f64, c: f64) -> f64;
 }
@@ -60,6 +62,7 @@ pub struct Fused;
 pub struct Separate;
 
 impl MulAdd for Fused {
+    const FUSED: bool = true;
     #[inline(always)]
     fn mul_add(a: f64, b: f64, c: f64) -> f64 {
         a.mul_add(b, c)
@@ -67,6 +70,7 @@ impl MulAdd for Fused {
 }
 
 impl MulAdd for Separate {
+    const FUSED: bool = false;
     #[inline(always)]
     fn mul_add(a: f64, b: f64, c: f64) -> f64 {
         a * b + c

@@ -757,17 +757,23 @@ fn the_specialised_kernel_follows_the_reference_stepper() {
 }
 
 #[test]
-fn simulate_batch_gives_each_model_its_own_run() {
-    // simulate_batch runs the models one by one: each sink gets that model's
-    // records and each result its statistics, on the paper's cases, cases at
-    // other speeds and an impact case whose contact losses hand steps to the
+fn batched_runs_equal_single_runs_bit_for_bit() {
+    // Records and statistics of every model, single and batched (four lanes,
+    // grouped by unbalance: [1, 5, 5 slower, kicked], [2, 3, 4, 6] and
+    // [7, 8, 6 faster] with a padded lane), on the paper's cases, cases at other
+    // speeds and an impact case whose contact losses hand steps to the
     // reference stepper; mismatched lengths are an error for every model.
     let mut kick = paper_system(1, MeshLaw::Exact);
     let ratio = kick.pair.gear.base_radius / kick.pair.pinion.base_radius;
     kick.drive_torque = 5.0;
     kick.load_torque = 5.0 * ratio;
     kick.half_backlash = 5e-6;
-    for (law, dt, duration) in [(MeshLaw::Paper, 1e-7, 2e-3), (MeshLaw::Exact, 1e-7, 2e-3)] {
+    for (law, dt, duration) in [
+        (MeshLaw::Paper, 1e-9, 2e-5),
+        (MeshLaw::Exact, 1e-9, 2e-5),
+        (MeshLaw::Paper, 1e-7, 2e-3),
+        (MeshLaw::Exact, 1e-7, 2e-3),
+    ] {
         let mut models: Vec<GearPairModel> = (1..=8).map(|s| model(paper_system(s, law))).collect();
         for (sim, scale) in [(5, 0.7), (6, 1.3)] {
             let mut p = paper_system(sim, law);

@@ -42,12 +42,16 @@
 //! runs both on the paper's cases, on the rectangular and transmission-error
 //! models and on a backlash-impact case.
 
+mod lane;
+
 use super::{RecordSink, Settings, Stats, Stepper};
 use crate::error::{Error, Result};
 use crate::fastmath::{self, Fused, MulAdd, Separate};
 use crate::model::{Contact, GearPairModel, MeshLaw, Vec6, NDOF};
 use crate::stiffness::table::UniformTable;
 use crate::stiffness::{MeshStiffness, StiffnessShape, MAX_PAIRS};
+pub(super) use lane::X4;
+use lane::{Lane, Mask};
 
 /// Which implementation of the fixed-step integration to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -188,28 +192,37 @@ impl LocalGeometry {
         }
     }
 
-    /// The quantities at (ex_c + dx, ey_c + dy), the multiply-adds done by `A`:
-    /// Horner in dx for each power of dy, then Horner in dy (written out for
-    /// degree 3, so that each line is one vector operation per four quantities).
-    #[inline(always)]
+    /// The quantities at (ex_c + dx, ey_c + dy), the multiply-adds done by `A`.
+    #[cfg(test)]
     fn eval<A: MulAdd>(&self, dx: f64, dy: f64) -> [f64; NQ] {
-        #[inline(always)]
-        fn fma<A: MulAdd>(a: &[f64; NQ], b: f64, c: &[f64; NQ]) -> [f64; NQ] {
-            std::array::from_fn(|q| A::mul_add(a[q], b, c[q]))
-        }
-        const _: () = assert!(GEO_DEGREE == 3);
-        let c = &self.c;
-        let a0 = fma::<A>(
-            &fma::<A>(&fma::<A>(&c[0][3], dx, &c[0][2]), dx, &c[0][1]),
-            dx,
-            &c[0][0],
-        );
-        let a1 = fma::<A>(&fma::<A>(&c[1][2], dx, &c[1][1]), dx, &c[1][0]);
-        let a2 = fma::<A>(&c[2][1], dx, &c[2][0]);
-        let p = fma::<A>(&c[3][0], dy, &a2);
-        let p = fma::<A>(&p, dy, &a1);
-        fma::<A>(&p, dy, &a0)
+        eval_geometry::<f64, A>(&self.c, dx, dy)
     }
+}
+
+/// The polynomials of [`LocalGeometry`] with coefficients `c` at (dx, dy), lane
+/// by lane: Horner in dx for each power of dy, then Horner in dy (written out
+/// for degree 3, so that each line is one vector operation per four quantities).
+#[inline(always)]
+fn eval_geometry<L: Lane, A: MulAdd>(c: &[[[L; NQ]; NODES]; NODES], dx: L, dy: L) -> [L; NQ] {
+    #[inline(always)]
+    fn fma<L: Lane, A: MulAdd>(a: &[L; NQ], b: L, c: &[L; NQ]) -> [L; NQ] {
+        let mut r = *c;
+        for q in 0..NQ {
+            r[q] = L::fma::<A>(a[q], b, c[q]);
+        }
+        r
+    }
+    const _: () = assert!(GEO_DEGREE == 3);
+    let a0 = fma::<L, A>(
+        &fma::<L, A>(&fma::<L, A>(&c[0][3], dx, &c[0][2]), dx, &c[0][1]),
+        dx,
+        &c[0][0],
+    );
+    let a1 = fma::<L, A>(&fma::<L, A>(&c[1][2], dx, &c[1][1]), dx, &c[1][0]);
+    let a2 = fma::<L, A>(&c[2][1], dx, &c[2][0]);
+    let p = fma::<L, A>(&c[3][0], dy, &a2);
+    let p = fma::<L, A>(&p, dy, &a1);
+    fma::<L, A>(&p, dy, &a0)
 }
 
 /// The constants of the centre-distance geometry.
@@ -420,7 +433,8 @@ pub(super) struct Run<'r, 's> {
     pub n_steps: u64,
 }
 
-/// The kernel's constants and state.
+/// The kernel's constants and state for one simulation.
+#[derive(Clone)]
 pub(super) struct FastNewmark<'a> {
     model: &'a GearPairModel,
     paper: bool,
@@ -595,6 +609,18 @@ impl<'a> FastNewmark<'a> {
         Some(kernel)
     }
 
+    /// What a batch must share: mesh law, unbalance, transmission error,
+    /// stiffness kind and the constant Schur complements (each selects code).
+    pub(super) fn signature(&self) -> (bool, bool, bool, bool, [bool; 2]) {
+        (
+            self.paper,
+            self.unbalance,
+            self.has_ste,
+            matches!(self.stiff, Stiff::Other(_)),
+            self.schur_inv_const.map(|c| c.is_some()),
+        )
+    }
+
     /// Fits the local geometry polynomials about (ex, ey).
     #[cold]
     #[inline(never)]
@@ -608,48 +634,278 @@ impl<'a> FastNewmark<'a> {
         );
     }
 
-    /// The mesh stiffness shape at pinion angle `angle` with the line length
-    /// changed by `dline` and the centre distance sigma.
-    #[inline(always)]
-    fn stiffness<A: MulAdd>(&self, angle: f64, dline: f64, sigma: f64) -> f64 {
-        match &self.stiff {
-            Stiff::Pem(p) => {
-                let x = p.pinion_base_radius * angle * p.inv_base_pitch;
-                let mut f = x - (x as i64) as f64;
-                if f < 0.0 {
-                    f += 1.0;
+    /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
+    pub(super) fn run(&mut self, run: Run) -> Result<()> {
+        let Run {
+            settings,
+            stepper,
+            state,
+            stats,
+            last_contact,
+            sink,
+            n_steps,
+        } = run;
+        let mut io = [LaneIo {
+            stepper,
+            stats: std::mem::take(stats),
+            last: *last_contact,
+            sink,
+            result: Ok(()),
+            live: true,
+            parked: false,
+        }];
+        let mut st = [(*state.0, *state.1, *state.2)];
+        run_lanes::<f64>(
+            std::slice::from_mut(self),
+            &mut io,
+            &mut st,
+            settings,
+            n_steps,
+        );
+        let [io] = io;
+        *stats = io.stats;
+        *last_contact = io.last;
+        (*state.0, *state.1, *state.2) = st[0];
+        io.result
+    }
+}
+
+/// Whether [`run_lanes`] can run batches of [`X4`] here: on x86-64 only with
+/// AVX and FMA (and without `GEARDYN_NO_FMA`, which selects the plain copy of
+/// the loop for single runs, so that batches would not match them).
+pub(super) fn batches_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::env::var_os("GEARDYN_NO_FMA").is_none()
+        && std::arch::is_x86_feature_detected!("fma")
+        && std::arch::is_x86_feature_detected!("avx");
+    #[allow(unreachable_code)]
+    true
+}
+
+/// What the loop keeps per simulation besides its kernel: the reference
+/// stepper, the statistics, the last contact state, the sink, the first error
+/// whether the lane still runs, and whether it has been replaced by a copy
+/// of a live lane after it stopped.
+pub(super) struct LaneIo<'r, 's> {
+    pub stepper: &'r Stepper<'s>,
+    pub stats: Stats,
+    pub last: Contact,
+    pub sink: &'r mut dyn RecordSink,
+    pub result: Result<()>,
+    pub live: bool,
+    pub parked: bool,
+}
+
+/// (u, v, a) of one simulation.
+pub(super) type State = (Vec6, Vec6, Vec6);
+
+/// Runs `lanes` (one per lane of `L`) from step 0 to `n_steps`, each with its
+/// own statistics, sink and result in `io` and state in `states`: the AVX and
+/// FMA copy where the processor has them, the plain one otherwise.
+pub(super) fn run_lanes<L: Lane>(
+    lanes: &mut [FastNewmark],
+    io: &mut [LaneIo],
+    states: &mut [State],
+    settings: &Settings,
+    n_steps: u64,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::env::var_os("GEARDYN_NO_FMA").is_none()
+        && std::arch::is_x86_feature_detected!("fma")
+        && std::arch::is_x86_feature_detected!("avx")
+    {
+        // SAFETY: the processor has the AVX and FMA instructions.
+        return unsafe { run_lanes_fma::<L>(lanes, io, states, settings, n_steps) };
+    }
+    #[cfg(target_arch = "aarch64")]
+    return Engine::<L>::new(lanes).run::<Fused>(io, states, settings, n_steps);
+    #[allow(unreachable_code)]
+    Engine::<L>::new(lanes).run::<Separate>(io, states, settings, n_steps)
+}
+
+/// [`run_lanes`] compiled with the AVX and FMA instructions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,fma")]
+unsafe fn run_lanes_fma<L: Lane>(
+    lanes: &mut [FastNewmark],
+    io: &mut [LaneIo],
+    states: &mut [State],
+    settings: &Settings,
+    n_steps: u64,
+) {
+    Engine::<L>::new(lanes).run::<Fused>(io, states, settings, n_steps)
+}
+
+/// The per-simulation constants side by side, one lane each.
+struct Pack<L: Lane> {
+    inv_d0: L,
+    rb: [L; 2],
+    half_backlash: L,
+    rot_rate_offset: L,
+    speeds: [L; 2],
+    damping_factor: L,
+    /// d_0 sin alpha_0 (m).
+    line0: L,
+    mass: [L; NDOF],
+    ks: [L; NDOF],
+    cs: [L; NDOF],
+    fext: [L; NDOF],
+    dinv: [L; NDOF],
+    fd: [L; NDOF],
+    md: [L; NDOF],
+    cd: [L; NDOF],
+    kd: [L; NDOF],
+    d03: L,
+    d14: L,
+    rr: L,
+    x_weights: [L; NDOF],
+    me: [L; 2],
+    gravity: [L; 2],
+    schur_const: [L; 2],
+    ex_c: L,
+    ey_c: L,
+    bt_lo: L,
+    /// geo[l][k][q]: the coefficients of [`LocalGeometry`], lane by lane.
+    geo: [[[L; NQ]; NODES]; NODES],
+}
+
+/// The loop over the lanes of `L`.
+struct Engine<'l, 'a, L: Lane> {
+    lanes: &'l mut [FastNewmark<'a>],
+    p: Pack<L>,
+    // The same in every lane (a batch only groups such simulations).
+    dt: f64,
+    half_dt2: f64,
+    ck: f64,
+    cg: f64,
+    paper: bool,
+    unbalance: bool,
+    has_ste: bool,
+    other_stiffness: bool,
+    schur_is_const: [bool; 2],
+    max_iter: u32,
+    /// The potential-energy tables all lanes share (None: each lane's own
+    /// stiffness model, evaluated lane by lane).
+    pem: Option<PemLookup>,
+}
+
+/// One Newton iteration's outcome, lane by lane: the correction of a, whether
+/// the drive flanks are in contact, h, and whether the kernel can take the step.
+struct Iteration<L: Lane> {
+    x: [L; NDOF],
+    drive: L::M,
+    h: L,
+    ok: L::M,
+}
+
+/// One step's outcome, lane by lane: the new state, contact, h, iterations and
+/// whether the kernel took the step (else the reference stepper must).
+struct StepOut<L: Lane> {
+    u: [L; NDOF],
+    v: [L; NDOF],
+    a: [L; NDOF],
+    drive: L::M,
+    h: L,
+    iters: [u32; 4],
+    ok: L::M,
+}
+
+#[inline(always)]
+fn gather<L: Lane>(lanes: &[FastNewmark], f: impl Fn(&FastNewmark) -> f64) -> L {
+    let mut x = L::splat(0.0);
+    for (l, k) in lanes.iter().enumerate() {
+        x.put(l, f(k));
+    }
+    x
+}
+
+#[inline(always)]
+fn gather6<L: Lane>(lanes: &[FastNewmark], f: impl Fn(&FastNewmark) -> Vec6) -> [L; NDOF] {
+    let mut x = [L::splat(0.0); NDOF];
+    for (l, k) in lanes.iter().enumerate() {
+        let v = f(k);
+        for i in 0..NDOF {
+            x[i].put(l, v[i]);
+        }
+    }
+    x
+}
+
+impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
+    /// The engine for `lanes` (L::N of them, alike in everything a batch groups by).
+    fn new(lanes: &'l mut [FastNewmark<'a>]) -> Self {
+        let k0 = &lanes[0];
+        let p = pack(lanes);
+        let mut e = Engine {
+            dt: k0.dt,
+            half_dt2: k0.half_dt2,
+            ck: k0.ck,
+            cg: k0.cg,
+            paper: k0.paper,
+            unbalance: k0.unbalance,
+            has_ste: k0.has_ste,
+            other_stiffness: matches!(k0.stiff, Stiff::Other(_)),
+            schur_is_const: k0.schur_inv_const.map(|c| c.is_some()),
+            max_iter: k0.max_iter,
+            pem: match &k0.stiff {
+                Stiff::Pem(t) => Some(t.clone()),
+                Stiff::Other(_) => None,
+            },
+            lanes,
+            p,
+        };
+        for l in 0..L::N {
+            e.load_geometry(l);
+        }
+        e
+    }
+
+    /// Copies lane `l`'s local geometry into the pack.
+    fn load_geometry(&mut self, l: usize) {
+        let g = &self.lanes[l].geo;
+        self.p.ex_c.put(l, g.ex_c);
+        self.p.ey_c.put(l, g.ey_c);
+        self.p.bt_lo.put(l, g.bt_lo);
+        for (pl, gl) in self.p.geo.iter_mut().zip(&g.c) {
+            for (pk, gk) in pl.iter_mut().zip(gl) {
+                for (pq, gq) in pk.iter_mut().zip(gk) {
+                    pq.put(l, *gq);
                 }
-                let line = self.shape.line0 + dline;
-                let start = line - p.gear_tip_roll;
-                let mut s = A::mul_add(f, p.base_pitch, p.start0 - p.base_pitch);
-                // Sum of 1 / c_j as one fraction num / den.
-                let (mut num, mut den) = (0.0, 1.0);
-                let mut count = 0;
-                for _ in 0..p.candidates {
-                    if s >= start && s < p.pinion_tip_roll && count < MAX_PAIRS {
-                        let c = p.hertz + p.pinion.eval_by::<A>(s) + p.gear.eval_by::<A>(line - s);
-                        num = A::mul_add(num, c, den);
-                        den *= c;
-                        count += 1;
-                    }
-                    s += p.base_pitch;
-                }
-                A::mul_add(p.factor, num / den, p.offset)
             }
-            Stiff::Other(m) => m.value(angle, self.shape.d0 * (1.0 + sigma).sqrt()),
+        }
+    }
+
+    /// (sin d, cos d) as [`fastmath::sin_cos_small_by`], lane by lane.
+    #[inline(always)]
+    fn sin_cos_small<A: MulAdd>(d: L) -> (L, L) {
+        if d.abs().lt(L::splat(1e-4)).all() {
+            let d2 = d * d;
+            let s = L::fma::<A>(-d2, L::splat(1.0 / 120.0), L::splat(1.0 / 6.0));
+            let s = L::fma::<A>(-d2, s, L::splat(1.0));
+            let c = L::fma::<A>(-d2, L::splat(1.0 / 24.0), L::splat(0.5));
+            let c = L::fma::<A>(-d2, c, L::splat(1.0));
+            (d * s, c)
+        } else {
+            let (mut s, mut c) = (d, d);
+            for l in 0..L::N {
+                let (sl, cl) = fastmath::sin_cos_small_by::<A>(d.get(l));
+                s.put(l, sl);
+                c.put(l, cl);
+            }
+            (s, c)
         }
     }
 
     /// Solves the arrow-shaped block system A x = b (unbalance couplings), with
     /// (sin, cos) of each gear's angle and the inverse Schur complements.
     #[inline(always)]
-    fn arrow(&self, trig: &[(f64, f64); 2], schur_inv: &[f64; 2], b: &Vec6) -> Vec6 {
-        let mut x = [0.0; NDOF];
+    fn arrow(&self, trig: &[(L, L); 2], schur_inv: &[L; 2], b: &[L; NDOF]) -> [L; NDOF] {
+        let mut x = *b;
         for i in 0..2 {
             let o = 3 * i;
             let (s, c) = trig[i];
-            let (pp, qq) = (-self.me[i] * s, self.me[i] * c);
-            let (ix, iy) = (self.dinv[o], self.dinv[o + 1]);
+            let (pp, qq) = (-self.p.me[i] * s, self.p.me[i] * c);
+            let (ix, iy) = (self.p.dinv[o], self.p.dinv[o + 1]);
             let z = (b[o + 2] - pp * b[o] * ix - qq * b[o + 1] * iy) * schur_inv[i];
             x[o] = (b[o] - pp * z) * ix;
             x[o + 1] = (b[o + 1] - qq * z) * iy;
@@ -664,64 +920,68 @@ impl<'a> FastNewmark<'a> {
     #[inline(always)]
     fn linear_part<A: MulAdd>(
         &mut self,
-        u1: &Vec6,
-        v1: &Vec6,
-        a1: &Vec6,
-        g: &Vec6,
+        u1: &[L; NDOF],
+        v1: &[L; NDOF],
+        a1: &[L; NDOF],
+        g: &[L; NDOF],
         m: u64,
-    ) -> (Vec6, Vec6) {
+    ) -> ([L; NDOF], [L; NDOF]) {
+        let p = &self.p;
         if !self.unbalance {
-            let mut p = [0.0; NDOF];
-            let mut ag = [0.0; NDOF];
+            let mut x = *g;
+            let mut ag = *g;
             for i in 0..NDOF {
-                p[i] = A::mul_add(
-                    -self.md[i],
+                x[i] = L::fma::<A>(
+                    -p.md[i],
                     a1[i],
-                    A::mul_add(
-                        -self.cd[i],
-                        v1[i],
-                        A::mul_add(-self.kd[i], u1[i], self.fd[i]),
-                    ),
+                    L::fma::<A>(-p.cd[i], v1[i], L::fma::<A>(-p.kd[i], u1[i], p.fd[i])),
                 );
-                ag[i] = g[i] * self.dinv[i];
+                ag[i] = g[i] * p.dinv[i];
             }
-            return (p, ag);
+            return (x, ag);
         }
-        let mut b = [0.0; NDOF];
+        let mut b = *g;
         for i in 0..NDOF {
-            let r = A::mul_add(
-                self.mass[i],
+            let r = L::fma::<A>(
+                p.mass[i],
                 a1[i],
-                A::mul_add(self.cs[i], v1[i], self.ks[i] * u1[i]),
+                L::fma::<A>(p.cs[i], v1[i], p.ks[i] * u1[i]),
             );
-            b[i] = self.fext[i] - r;
+            b[i] = p.fext[i] - r;
         }
-        let mut trig = [(0.0, 1.0); 2];
-        let mut schur_inv = [0.0; 2];
+        let zero = L::splat(0.0);
+        let mut trig = [(zero, zero); 2];
+        let mut schur_inv = [zero; 2];
         for i in 0..2 {
             let o = 3 * i;
-            let me = self.me[i];
-            let (sn, cn) = self.rotors[i].at(m);
-            let (sf, cf) = fastmath::sin_cos_small_by::<A>(u1[o + 2]);
+            let (mut sn, mut cn) = (zero, zero);
+            for l in 0..L::N {
+                let (s, c) = self.lanes[l].rotors[i].at(m);
+                sn.put(l, s);
+                cn.put(l, c);
+            }
+            let p = &self.p;
+            let me = p.me[i];
+            let (sf, cf) = Self::sin_cos_small::<A>(u1[o + 2]);
             let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
             trig[i] = (s, c);
-            let w = self.speeds[i] + v1[o + 2];
+            let w = p.speeds[i] + v1[o + 2];
             let w2 = w * w;
-            b[o] += me * (a1[o + 2] * s + w2 * c);
-            b[o + 1] -= me * (a1[o + 2] * c - w2 * s);
-            b[o + 2] -=
-                me * (a1[o + 1] * c - a1[o] * s) + me * (self.gravity[0] * s - self.gravity[1] * c);
-            let (pp, qq) = (-me * s, me * c);
-            schur_inv[i] = match self.schur_inv_const[i] {
+            b[o] = b[o] + me * (a1[o + 2] * s + w2 * c);
+            b[o + 1] = b[o + 1] - me * (a1[o + 2] * c - w2 * s);
+            b[o + 2] = b[o + 2]
+                - (me * (a1[o + 1] * c - a1[o] * s) + me * (p.gravity[0] * s - p.gravity[1] * c));
+            schur_inv[i] = if self.schur_is_const[i] {
                 // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
-                Some(c) => c,
-                None => {
-                    let schur =
-                        self.mass[o + 2] + self.ck * self.ks[o + 2] + self.cg * self.cs[o + 2]
-                            - pp * pp * self.dinv[o]
-                            - qq * qq * self.dinv[o + 1];
-                    1.0 / schur
-                }
+                p.schur_const[i]
+            } else {
+                let (pp, qq) = (-me * s, me * c);
+                let ck = L::splat(self.ck);
+                let cg = L::splat(self.cg);
+                let schur = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2]
+                    - pp * pp * p.dinv[o]
+                    - qq * qq * p.dinv[o + 1];
+                L::splat(1.0) / schur
             };
         }
         (
@@ -730,261 +990,490 @@ impl<'a> FastNewmark<'a> {
         )
     }
 
-    /// One Newton iteration at the iterate (u1, v1, a1) of step index m (t = m dt):
-    /// the correction x of a1 (Sherman-Morrison on the tangent A + w g gh^T,
-    /// w = beta dt^2 k_m + gamma dt c_m, in the form x = P - lambda A^-1 g with
-    /// lambda = (F + w gh.P) / (1 + w gh.A^-1 g)), whether the drive flanks are
-    /// in contact, and h; None where the kernel cannot take the step
-    /// (coast-side contact, a state outside the geometry's range).
+    /// One Newton iteration at the iterate (u1, v1, a1) of step index m (t = m dt)
+    /// for the lanes in `active`: the correction x of a1 (Sherman-Morrison on the
+    /// tangent A + w g gh^T, w = beta dt^2 k_m + gamma dt c_m, in the form
+    /// x = P - lambda A^-1 g with lambda = (F + w gh.P) / (1 + w gh.A^-1 g)),
+    /// whether the drive flanks are in contact, h, and whether the kernel can take
+    /// the step (not at coast-side contact or outside the geometry's range).
     #[inline(always)]
     fn newton<A: MulAdd>(
         &mut self,
-        u1: &Vec6,
-        v1: &Vec6,
-        a1: &Vec6,
+        u1: &[L; NDOF],
+        v1: &[L; NDOF],
+        a1: &[L; NDOF],
         m: u64,
-    ) -> Option<(Vec6, bool, f64)> {
+        active: L::M,
+    ) -> Iteration<L> {
         let t = m as f64 * self.dt;
-        let ex = (u1[3] - u1[0]) * self.inv_d0;
-        let ey = (u1[4] - u1[1]) * self.inv_d0;
-        let mut dx = ex - self.geo.ex_c;
-        let mut dy = ey - self.geo.ey_c;
-        if !(dx.abs() <= GEO_HALF_WIDTH && dy.abs() <= GEO_HALF_WIDTH) {
-            if !(ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25) {
-                return None;
+        let tl = L::splat(t);
+        let zero = L::splat(0.0);
+        let ex = (u1[3] - u1[0]) * self.p.inv_d0;
+        let ey = (u1[4] - u1[1]) * self.p.inv_d0;
+        let mut dx = ex - self.p.ex_c;
+        let mut dy = ey - self.p.ey_c;
+        let hw = L::splat(GEO_HALF_WIDTH);
+        let inside = dx.abs().le(hw).and(dy.abs().le(hw));
+        let mut ok = active;
+        if !inside.or(active.not()).all() {
+            for l in 0..L::N {
+                if active.test(l) && !inside.test(l) {
+                    let (x, y) = (ex.get(l), ey.get(l));
+                    if x.is_finite() && y.is_finite() && x.abs() < 0.25 && y.abs() < 0.25 {
+                        self.lanes[l].refit(x, y);
+                        self.load_geometry(l);
+                        dx.put(l, 0.0);
+                        dy.put(l, 0.0);
+                    } else {
+                        ok.put(l, false);
+                    }
+                }
             }
-            self.refit(ex, ey);
-            dx = 0.0;
-            dy = 0.0;
         }
-        let q = self.geo.eval::<A>(dx, dy);
+        let q = eval_geometry::<L, A>(&self.p.geo, dx, dy);
+        let p = &self.p;
         let (sp, cp) = (q[0], q[1]);
         let (ghx, ghy, hvx, hvy, dpsi) = if self.paper {
-            (q[3], q[4], q[5], q[6], 0.0)
+            (q[3], q[4], q[5], q[6], zero)
         } else {
             (sp, cp, sp, cp, q[3])
         };
-        let [rb0, rb1] = self.rb;
-        let rot = A::mul_add(rb0, u1[2], A::mul_add(rb1, u1[5], self.rot_rate_offset * t));
-        let (e, e_rate) = if self.has_ste {
-            self.model.params.ste.eval(t)
-        } else {
-            (0.0, 0.0)
-        };
-        let h = rot - e - self.half_backlash - q[2];
+        let [rb0, rb1] = p.rb;
+        let rot = L::fma::<A>(rb0, u1[2], L::fma::<A>(rb1, u1[5], p.rot_rate_offset * tl));
+        let (mut e, mut e_rate) = (zero, zero);
+        if self.has_ste {
+            for l in 0..L::N {
+                let (el, rl) = self.lanes[l].model.params.ste.eval(t);
+                e.put(l, el);
+                e_rate.put(l, rl);
+            }
+        }
+        let h = rot - e - p.half_backlash - q[2];
         // The coast flanks: q + b_t >= h + 2 b_t,lo (a NaN also hands the step over).
-        let coast = A::mul_add(2.0, self.geo.bt_lo, h);
-        if coast.is_nan() || coast < BACK_MARGIN {
-            return None;
-        }
+        let coast = L::fma::<A>(L::splat(2.0), p.bt_lo, h);
+        ok = ok.and(coast.is_nan().or(coast.lt(L::splat(BACK_MARGIN))).not());
         let g = [sp, cp, rb0, -sp, -cp, rb1];
-        let (p, ag) = self.linear_part::<A>(u1, v1, a1, &g, m);
-        let drive = h > 0.0;
-        if !drive {
-            return Some((p, false, 0.0));
-        }
-        let sigma = if matches!(self.stiff, Stiff::Other(_)) {
-            A::mul_add(ex, 2.0 + ex, ey * ey)
+        let (x0, ag) = self.linear_part::<A>(u1, v1, a1, &g, m);
+        let p = &self.p;
+        let drive = h.gt(zero);
+        let sigma = if self.other_stiffness {
+            L::fma::<A>(ex, L::splat(2.0) + ex, ey * ey)
         } else {
-            0.0
+            zero
         };
-        let angle = A::mul_add(self.speeds[0], t, u1[2] + dpsi);
-        let k = self.stiffness::<A>(angle, q[7], sigma);
-        let c = self.damping_factor * k.max(0.0).sqrt();
-        let w = A::mul_add(self.ck, k, self.cg * c);
-        let hd = A::mul_add(
+        let angle = L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi);
+        let k = match &self.pem {
+            Some(pem) if drive.any() => pem_stiffness::<L, A>(pem, p.line0, angle, q[7]),
+            Some(_) => zero,
+            None => {
+                let mut k = zero;
+                for l in 0..L::N {
+                    if drive.test(l) {
+                        let d = self.lanes[l].shape.d0 * (1.0 + sigma.get(l)).sqrt();
+                        if let Stiff::Other(ms) = &self.lanes[l].stiff {
+                            k.put(l, ms.value(angle.get(l), d));
+                        }
+                    }
+                }
+                k
+            }
+        };
+        let c = p.damping_factor * k.max(zero).sqrt();
+        let w = L::fma::<A>(L::splat(self.ck), k, L::splat(self.cg) * c);
+        let hd = L::fma::<A>(
             hvx,
             v1[0] - v1[3],
-            A::mul_add(
+            L::fma::<A>(
                 hvy,
                 v1[1] - v1[4],
-                A::mul_add(
+                L::fma::<A>(
                     rb0,
                     v1[2],
-                    A::mul_add(rb1, v1[5], self.rot_rate_offset - e_rate),
+                    L::fma::<A>(rb1, v1[5], p.rot_rate_offset - e_rate),
                 ),
             ),
         );
-        let force = A::mul_add(k, h, c * hd);
+        let force = L::fma::<A>(k, h, c * hd);
         // gh = (ghx, ghy, r_bp, -ghx, -ghy, r_bg).
-        let gh_dot = |x: &Vec6| {
-            A::mul_add(
+        let gh_dot = |x: &[L; NDOF]| {
+            L::fma::<A>(
                 ghx,
                 x[0] - x[3],
-                A::mul_add(ghy, x[1] - x[4], A::mul_add(rb0, x[2], rb1 * x[5])),
+                L::fma::<A>(ghy, x[1] - x[4], L::fma::<A>(rb0, x[2], rb1 * x[5])),
             )
         };
-        let ghp = gh_dot(&p);
+        let ghp = gh_dot(&x0);
         let gy = if self.unbalance {
             gh_dot(&ag)
         } else {
-            A::mul_add(ghx * sp, self.d03, A::mul_add(ghy * cp, self.d14, self.rr))
+            L::fma::<A>(ghx * sp, p.d03, L::fma::<A>(ghy * cp, p.d14, p.rr))
         };
-        let lambda = A::mul_add(w, ghp, force) / A::mul_add(w, gy, 1.0);
-        let mut x = [0.0; NDOF];
+        let lambda = L::fma::<A>(w, ghp, force) / L::fma::<A>(w, gy, L::splat(1.0));
+        let lambda = L::select(drive, lambda, zero);
+        let mut x = x0;
         for i in 0..NDOF {
-            x[i] = A::mul_add(-lambda, ag[i], p[i]);
+            x[i] = L::fma::<A>(-lambda, ag[i], x0[i]);
         }
-        Some((x, true, h))
+        Iteration {
+            x,
+            drive,
+            h: L::select(drive, h, zero),
+            ok,
+        }
     }
 
     /// One step from (u, v, a) at step index m: Newton from the predictor
     /// (u + dt v + dt^2 a / 2, v + dt a, a) until the correction is below the
-    /// tolerance. The new state, whether the drive flanks are in contact, h of
-    /// the last iterate and the iterations, or None where the reference
-    /// stepper must take the step.
-    #[allow(clippy::type_complexity)]
+    /// tolerance, lane by lane.
     #[inline(always)]
     fn step<A: MulAdd>(
         &mut self,
-        u: &Vec6,
-        v: &Vec6,
-        a: &Vec6,
+        u: &[L; NDOF],
+        v: &[L; NDOF],
+        a: &[L; NDOF],
         m: u64,
-    ) -> Option<(Vec6, Vec6, Vec6, bool, f64, u32)> {
-        let mut u1 = [0.0; NDOF];
-        let mut v1 = [0.0; NDOF];
+    ) -> StepOut<L> {
+        let (dt, hdt2) = (L::splat(self.dt), L::splat(self.half_dt2));
+        let (ck, cg) = (L::splat(self.ck), L::splat(self.cg));
+        let one = L::splat(1.0);
+        let mut u1 = *u;
+        let mut v1 = *v;
         for i in 0..NDOF {
-            u1[i] = A::mul_add(self.half_dt2, a[i], A::mul_add(self.dt, v[i], u[i]));
-            v1[i] = A::mul_add(self.dt, a[i], v[i]);
+            u1[i] = L::fma::<A>(hdt2, a[i], L::fma::<A>(dt, v[i], u[i]));
+            v1[i] = L::fma::<A>(dt, a[i], v[i]);
         }
         let mut a1 = *a;
-        let mut iters = 0u32;
+        let mut active = L::M::yes();
+        let mut done = L::M::no();
+        let mut drive = L::M::no();
+        let mut h = L::splat(0.0);
+        let mut iters = [0u32; 4];
+        let mut n = 0u32;
         loop {
-            iters += 1;
-            let (x, drive, h) = self.newton::<A>(&u1, &v1, &a1, m)?;
+            n += 1;
+            let it = self.newton::<A>(&u1, &v1, &a1, m, active);
+            let x = it.x;
             // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
-            let mut converged = true;
+            let mut converged = L::M::yes();
+            let mut finite = L::M::yes();
             for i in 0..NDOF {
-                converged &= (x[i] * self.x_weights[i]).abs() <= 1.0;
-                u1[i] = A::mul_add(self.ck, x[i], u1[i]);
-                v1[i] = A::mul_add(self.cg, x[i], v1[i]);
-                a1[i] += x[i];
+                converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
+                finite = finite.and(x[i].is_finite());
+                u1[i] = L::select(active, L::fma::<A>(ck, x[i], u1[i]), u1[i]);
+                v1[i] = L::select(active, L::fma::<A>(cg, x[i], v1[i]), v1[i]);
+                a1[i] = L::select(active, a1[i] + x[i], a1[i]);
             }
-            if converged {
-                return Some((u1, v1, a1, drive, h, iters));
+            drive = active.pick(it.drive, drive);
+            h = L::select(active, it.h, h);
+            for (l, k) in iters.iter_mut().enumerate().take(L::N) {
+                if active.test(l) {
+                    *k = n;
+                }
             }
-            let mut finite = true;
-            for xi in x {
-                finite &= xi.is_finite();
-            }
-            if !finite || iters >= self.max_iter {
-                return None;
+            let go_on = it.ok.and(converged.not());
+            done = done.or(active.and(it.ok).and(converged));
+            active = active.and(go_on).and(finite).and(if n >= self.max_iter {
+                L::M::no()
+            } else {
+                L::M::yes()
+            });
+            if !active.any() {
+                return StepOut {
+                    u: u1,
+                    v: v1,
+                    a: a1,
+                    drive,
+                    h,
+                    iters,
+                    ok: done,
+                };
             }
         }
     }
 
-    /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
-    pub(super) fn run(&mut self, run: Run) -> Result<()> {
-        #[cfg(target_arch = "x86_64")]
-        if std::env::var_os("GEARDYN_NO_FMA").is_none()
-            && std::arch::is_x86_feature_detected!("fma")
-            && std::arch::is_x86_feature_detected!("avx")
-        {
-            // SAFETY: the processor has the AVX and FMA instructions.
-            return unsafe { self.run_fma(run) };
+    /// Replaces dead lane `l` by a copy of live lane `src`, whose results it
+    /// then repeats (they are not used).
+    fn park(&mut self, l: usize, src: usize) {
+        self.lanes[l] = self.lanes[src].clone();
+        self.p = pack(self.lanes);
+        for k in 0..L::N {
+            self.load_geometry(k);
         }
-        #[cfg(target_arch = "aarch64")]
-        return self.run_with::<Fused>(run);
-        #[allow(unreachable_code)]
-        self.run_with::<Separate>(run)
     }
 
-    /// [`Self::run_with`] compiled with the AVX and FMA instructions.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,fma")]
-    unsafe fn run_fma(&mut self, run: Run) -> Result<()> {
-        self.run_with::<Fused>(run)
-    }
-
-    /// The loop, with the multiply-adds done by `A`.
+    /// The loop: every lane from step 0 to `n_steps`, each handing the steps
+    /// the kernel cannot take to its own reference stepper; a lane that fails
+    /// keeps its error and is replaced by a copy of a live lane.
     #[inline(always)]
-    fn run_with<A: MulAdd>(&mut self, run: Run) -> Result<()> {
-        let Run {
-            settings,
-            stepper,
-            state,
-            stats,
-            last_contact,
-            sink,
-            n_steps,
-        } = run;
-        let (u, v, a) = state;
+    fn run<A: MulAdd>(
+        mut self,
+        io: &mut [LaneIo],
+        states: &mut [State],
+        settings: &Settings,
+        n_steps: u64,
+    ) {
+        let zero = L::splat(0.0);
+        let mut u = [zero; NDOF];
+        let mut v = [zero; NDOF];
+        let mut a = [zero; NDOF];
+        for (l, s) in states.iter().enumerate() {
+            for i in 0..NDOF {
+                u[i].put(l, s.0[i]);
+                v[i].put(l, s.1[i]);
+                a[i].put(l, s.2[i]);
+            }
+        }
+        let lane_of = |x: &[L; NDOF], l: usize| -> Vec6 { std::array::from_fn(|i| x[i].get(l)) };
         let dt = self.dt;
-        let lim = settings.runaway_limit;
+        let lim = L::splat(settings.runaway_limit);
         // Countdowns instead of m % k (a 64-bit division per step).
         let mut to_record = settings.record_every;
         let mut to_progress = settings.progress_every;
-        let mut fast_steps = 0u64;
-        let mut iterations = 0u64;
-        let mut max_iters = 0u32;
+        let mut fast_steps = [0u64; 4];
+        let mut iterations = [0u64; 4];
+        let mut max_iters = [0u32; 4];
+        // Lane by lane: whether the last contact was on the drive flanks, and
+        // whether any lane's last contact was on the coast flanks.
+        let mut last_drive = L::M::no();
+        for (l, o) in io.iter().enumerate() {
+            last_drive.put(l, o.last == Contact::Drive);
+        }
+        let mut any_back = io.iter().any(|o| o.last == Contact::Back);
         for n in 0..n_steps {
             let m = n + 1;
-            // (No closure here: it would be compiled without the FMA feature.)
-            let (contact, h) = match self.step::<A>(u, v, a, m) {
-                Some((u1, v1, a1, drive, h, iters)) => {
-                    *u = u1;
-                    *v = v1;
-                    *a = a1;
-                    fast_steps += 1;
-                    iterations += iters as u64;
-                    max_iters = max_iters.max(iters);
-                    let contact = if drive {
-                        Contact::Drive
-                    } else {
-                        Contact::Separated
-                    };
-                    (contact, h)
+            let out = self.step::<A>(&u, &v, &a, m);
+            let mut h = out.h;
+            let mut drive = out.drive;
+            let mut now = [Contact::Separated; 4];
+            if out.ok.all() {
+                for l in 0..L::N {
+                    fast_steps[l] += 1;
+                    iterations[l] += out.iters[l] as u64;
+                    max_iters[l] = max_iters[l].max(out.iters[l]);
                 }
-                None => {
+                u = out.u;
+                v = out.v;
+                a = out.a;
+            } else {
+                let (u0, v0, a0) = (u, v, a);
+                u = out.u;
+                v = out.v;
+                a = out.a;
+                for l in 0..L::N {
+                    if out.ok.test(l) {
+                        fast_steps[l] += 1;
+                        iterations[l] += out.iters[l] as u64;
+                        max_iters[l] = max_iters[l].max(out.iters[l]);
+                        continue;
+                    }
                     let t0 = n as f64 * dt;
                     let t1 = m as f64 * dt;
-                    let out = stepper.step(t0, t1 - t0, u, v, a, m)?;
-                    iterations += out.iters as u64;
-                    max_iters = max_iters.max(out.iters);
-                    *u = out.u;
-                    *v = out.v;
-                    *a = out.a;
-                    (out.ms.contact, out.ms.h)
+                    let (ul, vl, al) = (lane_of(&u0, l), lane_of(&v0, l), lane_of(&a0, l));
+                    match io[l].stepper.step(t0, t1 - t0, &ul, &vl, &al, m) {
+                        Ok(r) => {
+                            iterations[l] += r.iters as u64;
+                            max_iters[l] = max_iters[l].max(r.iters);
+                            for i in 0..NDOF {
+                                u[i].put(l, r.u[i]);
+                                v[i].put(l, r.v[i]);
+                                a[i].put(l, r.a[i]);
+                            }
+                            h.put(l, r.ms.h);
+                            drive.put(l, r.ms.contact == Contact::Drive);
+                            now[l] = r.ms.contact;
+                        }
+                        Err(e) => {
+                            if io[l].live {
+                                io[l].result = Err(e);
+                                io[l].live = false;
+                            }
+                        }
+                    }
                 }
-            };
-            if u[0].abs() > lim
-                || u[1].abs() > lim
-                || u[3].abs() > lim
-                || u[4].abs() > lim
-                || h.abs() > lim
-            {
-                return Err(Error::Integration {
-                    reason: format!(
-                        "runaway: a displacement or the mesh deflection exceeds {lim:e} m"
-                    ),
-                    time: m as f64 * dt,
-                    step: m,
-                    state: *u,
-                });
             }
-            if contact != *last_contact {
-                super::count_contact(stats, last_contact, contact);
+            // Runaway: x or y of either gear, or h, beyond the limit.
+            let mut run_away = h.abs().gt(lim);
+            for i in [0, 1, 3, 4] {
+                run_away = run_away.or(u[i].abs().gt(lim));
             }
+            if run_away.any() {
+                for (l, o) in io.iter_mut().enumerate() {
+                    if run_away.test(l) && o.live {
+                        o.result = Err(Error::Integration {
+                            reason: format!(
+                                "runaway: a displacement or the mesh deflection exceeds {:e} m",
+                                settings.runaway_limit
+                            ),
+                            time: m as f64 * dt,
+                            step: m,
+                            state: lane_of(&u, l),
+                        });
+                        o.live = false;
+                    }
+                }
+            }
+            // Contact changes: only where a lane's drive state changed, a lane
+            // was or is on the coast flanks, or the reference stepper stepped.
+            let changed = drive.pick(last_drive.not(), last_drive);
+            if changed.any() || any_back || !out.ok.all() {
+                any_back = false;
+                for (l, o) in io.iter_mut().enumerate() {
+                    let c = if drive.test(l) {
+                        Contact::Drive
+                    } else if out.ok.test(l) {
+                        Contact::Separated
+                    } else {
+                        now[l]
+                    };
+                    super::count_contact(&mut o.stats, &mut o.last, c);
+                    any_back |= o.last == Contact::Back;
+                }
+            }
+            last_drive = drive;
             to_record = to_record.wrapping_sub(1);
             if to_record == 0 {
                 to_record = settings.record_every;
-                stats.steps = m;
-                super::record(self.model, m as f64 * dt, u, v, stats, sink)?;
+                for (l, o) in io.iter_mut().enumerate() {
+                    if !o.live {
+                        continue;
+                    }
+                    o.stats.steps = m;
+                    let (ul, vl) = (lane_of(&u, l), lane_of(&v, l));
+                    let model = self.lanes[l].model;
+                    if let Err(e) =
+                        super::record(model, m as f64 * dt, &ul, &vl, &mut o.stats, o.sink)
+                    {
+                        o.result = Err(e);
+                        o.live = false;
+                    }
+                }
             }
             to_progress = to_progress.wrapping_sub(1);
             if to_progress == 0 {
                 to_progress = settings.progress_every;
-                sink.progress(m, n_steps);
+                for o in io.iter_mut().filter(|o| o.live) {
+                    o.sink.progress(m, n_steps);
+                }
+            }
+            if io.iter().any(|o| !o.live && !o.parked) {
+                // Park each newly dead lane on a live one; stop when none is left.
+                let Some(src) = io.iter().position(|o| o.live) else {
+                    return;
+                };
+                for l in 0..L::N {
+                    if !io[l].live && !io[l].parked {
+                        io[l].parked = true;
+                        self.park(l, src);
+                        for x in [&mut u, &mut v, &mut a] {
+                            for xi in x.iter_mut() {
+                                let val = xi.get(src);
+                                xi.put(l, val);
+                            }
+                        }
+                    }
+                }
             }
         }
-        stats.steps = n_steps;
-        stats.kernel_steps += fast_steps;
-        stats.newton_iterations += iterations;
-        stats.max_newton_iterations = stats.max_newton_iterations.max(max_iters);
-        Ok(())
+        for (l, o) in io.iter_mut().enumerate() {
+            o.stats.steps = n_steps;
+            o.stats.kernel_steps += fast_steps[l];
+            o.stats.newton_iterations += iterations[l];
+            o.stats.max_newton_iterations = o.stats.max_newton_iterations.max(max_iters[l]);
+            states[l] = (lane_of(&u, l), lane_of(&v, l), lane_of(&a, l));
+        }
     }
 }
+
+/// A uniform table's value at `x`, lane by lane, as [`UniformTable::eval_by`]
+/// computes it.
+#[inline(always)]
+fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L) -> L {
+    let (x0, inv_h, coeffs) = t.raw();
+    let u = (x - L::splat(x0)) * L::splat(inv_h);
+    // Truncation clamped to the intervals, as the scalar lookup does.
+    let i = u
+        .trunc()
+        .max(L::splat(0.0))
+        .min_of(L::splat((coeffs.len() - 1) as f64));
+    let w = u - i;
+    let [c0, c1, c2, c3] = L::rows(coeffs, i);
+    L::fma::<A>(L::fma::<A>(L::fma::<A>(c3, w, c2), w, c1), w, c0)
+}
+
+/// k_m from the potential-energy tables at pinion angle `angle` with the line
+/// length d sin alpha = `line0` + `dline`, lane by lane: the pairs in contact
+/// among the candidates base - p_b + j p_b, their stiffnesses summed as one
+/// fraction num / den (one division for double contact), then scaled.
+#[inline(always)]
+fn pem_stiffness<L: Lane, A: MulAdd>(p: &PemLookup, line0: L, angle: L, dline: L) -> L {
+    let x = L::splat(p.pinion_base_radius) * angle * L::splat(p.inv_base_pitch);
+    let f = x - x.trunc();
+    let one = L::splat(1.0);
+    let f = L::select(f.lt(L::splat(0.0)), f + one, f);
+    let line = line0 + dline;
+    let start = line - L::splat(p.gear_tip_roll);
+    let pb = L::splat(p.base_pitch);
+    let mut s = L::fma::<A>(f, pb, L::splat(p.start0 - p.base_pitch));
+    let (mut num, mut den) = (L::splat(0.0), one);
+    let mut count = L::splat(0.0);
+    let (tip, max) = (L::splat(p.pinion_tip_roll), L::splat(MAX_PAIRS as f64));
+    for _ in 0..p.candidates {
+        let m = s.ge(start).and(s.lt(tip)).and(count.lt(max));
+        if m.any() {
+            let c =
+                L::splat(p.hertz) + table::<L, A>(&p.pinion, s) + table::<L, A>(&p.gear, line - s);
+            num = L::select(m, L::fma::<A>(num, c, den), num);
+            den = L::select(m, den * c, den);
+            count = L::select(m, count + one, count);
+        }
+        s = s + pb;
+    }
+    L::fma::<A>(L::splat(p.factor), num / den, L::splat(p.offset))
+}
+
+/// The per-simulation constants of `lanes` side by side (the local geometry
+/// is loaded separately).
+fn pack<L: Lane>(lanes: &[FastNewmark]) -> Pack<L> {
+    Pack {
+        inv_d0: gather(lanes, |k| k.inv_d0),
+        rb: [gather(lanes, |k| k.rb[0]), gather(lanes, |k| k.rb[1])],
+        half_backlash: gather(lanes, |k| k.half_backlash),
+        rot_rate_offset: gather(lanes, |k| k.rot_rate_offset),
+        speeds: [
+            gather(lanes, |k| k.speeds[0]),
+            gather(lanes, |k| k.speeds[1]),
+        ],
+        damping_factor: gather(lanes, |k| k.damping_factor),
+        line0: gather(lanes, |k| k.shape.line0),
+        mass: gather6(lanes, |k| k.mass),
+        ks: gather6(lanes, |k| k.ks),
+        cs: gather6(lanes, |k| k.cs),
+        fext: gather6(lanes, |k| k.fext),
+        dinv: gather6(lanes, |k| k.dinv),
+        fd: gather6(lanes, |k| k.fd),
+        md: gather6(lanes, |k| k.md),
+        cd: gather6(lanes, |k| k.cd),
+        kd: gather6(lanes, |k| k.kd),
+        d03: gather(lanes, |k| k.d03),
+        d14: gather(lanes, |k| k.d14),
+        rr: gather(lanes, |k| k.rr),
+        x_weights: gather6(lanes, |k| k.x_weights),
+        me: [gather(lanes, |k| k.me[0]), gather(lanes, |k| k.me[1])],
+        gravity: [
+            gather(lanes, |k| k.gravity[0]),
+            gather(lanes, |k| k.gravity[1]),
+        ],
+        schur_const: [
+            gather(lanes, |k| k.schur_inv_const[0].unwrap_or(0.0)),
+            gather(lanes, |k| k.schur_inv_const[1].unwrap_or(0.0)),
+        ],
+        ex_c: L::splat(0.0),
+        ey_c: L::splat(0.0),
+        bt_lo: L::splat(0.0),
+        geo: [[[L::splat(0.0); NQ]; NODES]; NODES],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

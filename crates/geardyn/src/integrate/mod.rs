@@ -751,9 +751,13 @@ pub fn simulate(
 }
 
 /// Integrates several models with the same settings, each from its own
-/// initial condition into its own sink, one after another in this thread, as
-/// [`simulate`] does: each result is that model's own, and a failing model
-/// does not stop the others.
+/// initial condition into its own sink, with the results of [`simulate`] bit
+/// for bit: at fixed Newmark steps, models whose kernels run the same code
+/// (mesh law, unbalance or not, transmission error or not, stiffness kind) are
+/// stepped four at a time, one per lane of the kernel's four-lane arithmetic
+/// (vector instructions where the processor has AVX); the rest one by one.
+/// Each result is that model's own; a failing model does not stop the others.
+/// The wall time of a batch is reported for each of its models.
 pub fn simulate_batch(
     models: &[&GearPairModel],
     settings: &Settings,
@@ -779,12 +783,122 @@ pub fn simulate_batch(
     if let Err(e) = settings.validate() {
         return (0..n).map(|_| Err(e.clone())).collect();
     }
-    models
-        .iter()
-        .zip(ics)
-        .zip(sinks.iter_mut())
-        .map(|((m, ic), sink)| simulate(m, settings, ic, &mut **sink))
+    let mut results: Vec<Option<Result<Stats>>> = (0..n).map(|_| None).collect();
+    // Group the models that can share a batch, in order, four at a time.
+    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
+    let mut starts: Vec<Option<(fast::State, Contact)>> = (0..n).map(|_| None).collect();
+    let mut kernels: Vec<Option<fast::FastNewmark>> = (0..n).map(|_| None).collect();
+    let mut keys = Vec::new();
+    for i in 0..n {
+        let Ok((u, v)) = initial_state(models[i], &ics[i]) else {
+            continue;
+        };
+        let Ok(a) = steppers[i].acceleration(0.0, &u, &v, 0) else {
+            continue;
+        };
+        let Some(k) = fast::FastNewmark::new(models[i], settings, &steppers[i], &u) else {
+            continue;
+        };
+        let key = k.signature();
+        let g = match keys.iter().position(|x| *x == key) {
+            Some(g) => g,
+            None => {
+                keys.push(key);
+                keys.len() - 1
+            }
+        };
+        starts[i] = Some(((u, v, a), models[i].mesh_state(0.0, &u, &v, None).contact));
+        kernels[i] = Some(k);
+        match groups
+            .iter_mut()
+            .rev()
+            .find(|(gk, m)| *gk == g && m.len() < 4)
+        {
+            Some((_, members)) => members.push(i),
+            None => groups.push((g, vec![i])),
+        }
+    }
+    for (_, members) in &groups {
+        if members.len() < 2 || !fast::batches_available() {
+            continue;
+        }
+        let clock = Instant::now();
+        let mut lanes: Vec<fast::FastNewmark> = Vec::with_capacity(4);
+        let mut states: Vec<fast::State> = Vec::with_capacity(4);
+        let mut io: Vec<fast::LaneIo> = Vec::with_capacity(4);
+        let mut null = [Discard, Discard, Discard];
+        let mut extra = null.iter_mut();
+        // Borrow each member's sink once; padded lanes repeat the first member.
+        let mut member_sinks: Vec<Option<&mut dyn RecordSink>> =
+            sinks.iter_mut().map(|s| Some(&mut **s)).collect();
+        for slot in 0..4 {
+            let (i, real) = match members.get(slot) {
+                Some(&i) => (i, true),
+                None => (members[0], false),
+            };
+            let (state, last) = starts[i].expect("grouped models have a start");
+            let mut stats = Stats::default();
+            let sink: &mut dyn RecordSink = if real {
+                member_sinks[i].take().expect("each model is in one group")
+            } else {
+                extra.next().expect("at most three padded lanes")
+            };
+            let mut result = Ok(());
+            if real && settings.record_every > 0 {
+                result = record(models[i], 0.0, &state.0, &state.1, &mut stats, sink);
+            }
+            lanes.push(kernels[i].clone().expect("grouped models have a kernel"));
+            states.push(state);
+            io.push(fast::LaneIo {
+                stepper: &steppers[i],
+                stats,
+                last,
+                live: result.is_ok(),
+                result,
+                sink,
+                parked: false,
+            });
+        }
+        let n_steps = settings.steps();
+        fast::run_lanes::<fast::X4>(&mut lanes, &mut io, &mut states, settings, n_steps);
+        let wall = clock.elapsed().as_secs_f64();
+        for (slot, o) in io.into_iter().enumerate() {
+            let Some(&i) = members.get(slot) else {
+                continue;
+            };
+            let fast::LaneIo {
+                stats,
+                result,
+                sink,
+                ..
+            } = o;
+            results[i] = Some(result.map(|()| {
+                sink.progress(n_steps, n_steps);
+                let mut st = stats;
+                st.wall_time_s = wall;
+                st
+            }));
+        }
+    }
+    for i in 0..n {
+        if results[i].is_none() {
+            results[i] = Some(simulate(models[i], settings, &ics[i], &mut *sinks[i]));
+        }
+    }
+    results
+        .into_iter()
+        .map(|r| r.expect("every model ran"))
         .collect()
+}
+
+/// A sink that keeps nothing (the padded lanes of a batch).
+struct Discard;
+
+impl RecordSink for Discard {
+    fn record(&mut self, _r: &Record) -> std::result::Result<(), String> {
+        Ok(())
+    }
 }
 
 /// Pinion angle that sets the mesh phase (as in [`GearPairModel::mesh_state`]).
