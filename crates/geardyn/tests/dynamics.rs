@@ -758,9 +758,9 @@ fn the_specialised_kernel_follows_the_reference_stepper() {
 
 #[test]
 fn batched_runs_equal_single_runs_bit_for_bit() {
-    // Records and statistics of every model, single and batched (four lanes,
-    // grouped by unbalance: [1, 5, 5 slower, kicked], [2, 3, 4, 6] and
-    // [7, 8, 6 faster] with a padded lane), on the paper's cases, cases at other
+    // Records and statistics of every model, single and batched (four lanes:
+    // [1-4] and [5-8], with and without unbalance side by side, and [5 slower,
+    // 6 faster, kicked] with a padded lane), on the paper's cases, cases at other
     // speeds and an impact case whose contact losses hand steps to the
     // reference stepper; mismatched lengths are an error for every model.
     let mut kick = paper_system(1, MeshLaw::Exact);

@@ -77,14 +77,16 @@ pub fn numbered(n: usize) -> Vec<Case> {
         .collect()
 }
 
-/// How many of `cases` simulations to run together as one job of
-/// [`run_parallel`] on `threads` threads: one. Each simulation is its own job,
-/// which balances the threads best; the callers group cases through this
-/// function so that a batched integrator (several simulations per call of
-/// [`crate::integrate::simulate_batch`]) can set larger groups again without
-/// changing them. The grouping never changes results.
-pub fn cases_per_batch(_cases: usize, _threads: usize) -> usize {
-    1
+/// How many of `cases` simulations to step together per batch on `threads`
+/// threads (0: all cores): up to four, but few enough that every thread gets a
+/// batch (a batch's results equal single runs, so this only sets the speed).
+pub fn cases_per_batch(cases: usize, threads: usize) -> usize {
+    let workers = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    cases.div_ceil(workers.max(1)).clamp(1, 4)
 }
 
 /// Main effect of a two-level factor and two-factor interactions, by contrasts

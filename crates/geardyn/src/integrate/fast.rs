@@ -457,15 +457,6 @@ pub(super) struct FastNewmark<'a> {
     fext: Vec6,
     /// 1 / (M + gamma dt C + beta dt^2 K), the diagonal of the tangent.
     dinv: Vec6,
-    /// fext, M, C and K scaled by dinv (the linear part of the correction).
-    fd: Vec6,
-    md: Vec6,
-    cd: Vec6,
-    kd: Vec6,
-    /// dinv_xp + dinv_xg, dinv_yp + dinv_yg and r_bp^2 dinv_thp + r_bg^2 dinv_thg.
-    d03: f64,
-    d14: f64,
-    rr: f64,
     /// Newton stops when |x_i| w_i <= 1 for every i (w_i = weight / limit).
     x_weights: Vec6,
     me: [f64; 2],
@@ -582,13 +573,6 @@ impl<'a> FastNewmark<'a> {
             cs,
             fext,
             dinv,
-            fd: std::array::from_fn(|i| fext[i] * dinv[i]),
-            md: std::array::from_fn(|i| mass[i] * dinv[i]),
-            cd: std::array::from_fn(|i| cs[i] * dinv[i]),
-            kd: std::array::from_fn(|i| ks[i] * dinv[i]),
-            d03: dinv[0] + dinv[3],
-            d14: dinv[1] + dinv[4],
-            rr: rb[0] * rb[0] * dinv[2] + rb[1] * rb[1] * dinv[5],
             x_weights: stepper.weights.map(|w| w / x_limit),
             me,
             gravity: g,
@@ -609,16 +593,22 @@ impl<'a> FastNewmark<'a> {
         Some(kernel)
     }
 
-    /// What a batch must share: mesh law, unbalance, transmission error,
-    /// stiffness kind and the constant Schur complements (each selects code).
-    pub(super) fn signature(&self) -> (bool, bool, bool, bool, [bool; 2]) {
-        (
-            self.paper,
-            self.unbalance,
-            self.has_ste,
-            matches!(self.stiff, Stiff::Other(_)),
-            self.schur_inv_const.map(|c| c.is_some()),
-        )
+    /// Whether `self` and `other` can share a batch: the same mesh law, the
+    /// same stiffness tables (or both another stiffness model, evaluated lane
+    /// by lane) and the same pattern of constant Schur complements (each
+    /// selects code). Unbalance and transmission error may differ: without
+    /// them a lane's terms are exact zeros.
+    pub(super) fn batches_with(&self, other: &FastNewmark) -> bool {
+        let same_stiffness = match (&self.stiff, &other.stiff) {
+            (Stiff::Pem(a), Stiff::Pem(b)) => a == b,
+            (Stiff::Other(_), Stiff::Other(_)) => true,
+            _ => false,
+        };
+        self.paper == other.paper
+            && same_stiffness
+            && self.dt == other.dt
+            && self.schur_inv_const.map(|c| c.is_some())
+                == other.schur_inv_const.map(|c| c.is_some())
     }
 
     /// Fits the local geometry polynomials about (ex, ey).
@@ -751,13 +741,6 @@ struct Pack<L: Lane> {
     cs: [L; NDOF],
     fext: [L; NDOF],
     dinv: [L; NDOF],
-    fd: [L; NDOF],
-    md: [L; NDOF],
-    cd: [L; NDOF],
-    kd: [L; NDOF],
-    d03: L,
-    d14: L,
-    rr: L,
     x_weights: [L; NDOF],
     me: [L; 2],
     gravity: [L; 2],
@@ -842,8 +825,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             ck: k0.ck,
             cg: k0.cg,
             paper: k0.paper,
-            unbalance: k0.unbalance,
-            has_ste: k0.has_ste,
+            unbalance: lanes.iter().any(|k| k.unbalance),
+            has_ste: lanes.iter().any(|k| k.has_ste),
             other_stiffness: matches!(k0.stiff, Stiff::Other(_)),
             schur_is_const: k0.schur_inv_const.map(|c| c.is_some()),
             max_iter: k0.max_iter,
@@ -927,19 +910,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         m: u64,
     ) -> ([L; NDOF], [L; NDOF]) {
         let p = &self.p;
-        if !self.unbalance {
-            let mut x = *g;
-            let mut ag = *g;
-            for i in 0..NDOF {
-                x[i] = L::fma::<A>(
-                    -p.md[i],
-                    a1[i],
-                    L::fma::<A>(-p.cd[i], v1[i], L::fma::<A>(-p.kd[i], u1[i], p.fd[i])),
-                );
-                ag[i] = g[i] * p.dinv[i];
-            }
-            return (x, ag);
-        }
         let mut b = *g;
         for i in 0..NDOF {
             let r = L::fma::<A>(
@@ -948,6 +918,17 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 L::fma::<A>(p.cs[i], v1[i], p.ks[i] * u1[i]),
             );
             b[i] = p.fext[i] - r;
+        }
+        if !self.unbalance {
+            // What the arrow solve gives with me = 0, bit for bit: the unbalance
+            // terms add exact zeros and the Schur complement is the diagonal.
+            let mut x = b;
+            let mut ag = *g;
+            for i in 0..NDOF {
+                x[i] = b[i] * p.dinv[i];
+                ag[i] = g[i] * p.dinv[i];
+            }
+            return (x, ag);
         }
         let zero = L::splat(0.0);
         let mut trig = [(zero, zero); 2];
@@ -1103,11 +1084,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             )
         };
         let ghp = gh_dot(&x0);
-        let gy = if self.unbalance {
-            gh_dot(&ag)
-        } else {
-            L::fma::<A>(ghx * sp, p.d03, L::fma::<A>(ghy * cp, p.d14, p.rr))
-        };
+        let gy = gh_dot(&ag);
         let lambda = L::fma::<A>(w, ghp, force) / L::fma::<A>(w, gy, L::splat(1.0));
         let lambda = L::select(drive, lambda, zero);
         let mut x = x0;
@@ -1450,13 +1427,6 @@ fn pack<L: Lane>(lanes: &[FastNewmark]) -> Pack<L> {
         cs: gather6(lanes, |k| k.cs),
         fext: gather6(lanes, |k| k.fext),
         dinv: gather6(lanes, |k| k.dinv),
-        fd: gather6(lanes, |k| k.fd),
-        md: gather6(lanes, |k| k.md),
-        cd: gather6(lanes, |k| k.cd),
-        kd: gather6(lanes, |k| k.kd),
-        d03: gather(lanes, |k| k.d03),
-        d14: gather(lanes, |k| k.d14),
-        rr: gather(lanes, |k| k.rr),
         x_weights: gather6(lanes, |k| k.x_weights),
         me: [gather(lanes, |k| k.me[0]), gather(lanes, |k| k.me[1])],
         gravity: [

@@ -752,10 +752,11 @@ pub fn simulate(
 
 /// Integrates several models with the same settings, each from its own
 /// initial condition into its own sink, with the results of [`simulate`] bit
-/// for bit: at fixed Newmark steps, models whose kernels run the same code
-/// (mesh law, unbalance or not, transmission error or not, stiffness kind) are
-/// stepped four at a time, one per lane of the kernel's four-lane arithmetic
-/// (vector instructions where the processor has AVX); the rest one by one.
+/// for bit: at fixed Newmark steps, models whose kernels can share a batch
+/// (the same mesh law and stiffness tables; speeds, supports, loads, unbalance
+/// and transmission error may differ) are stepped up to four at a time, one
+/// per lane of the kernel's four-lane arithmetic (AVX registers, where the
+/// processor has AVX and FMA); the rest one by one.
 /// Each result is that model's own; a failing model does not stop the others.
 /// The wall time of a batch is reported for each of its models.
 pub fn simulate_batch(
@@ -785,11 +786,10 @@ pub fn simulate_batch(
     }
     let mut results: Vec<Option<Result<Stats>>> = (0..n).map(|_| None).collect();
     // Group the models that can share a batch, in order, four at a time.
-    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    let mut groups: Vec<Vec<usize>> = Vec::new();
     let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, settings)).collect();
     let mut starts: Vec<Option<(fast::State, Contact)>> = (0..n).map(|_| None).collect();
     let mut kernels: Vec<Option<fast::FastNewmark>> = (0..n).map(|_| None).collect();
-    let mut keys = Vec::new();
     for i in 0..n {
         let Ok((u, v)) = initial_state(models[i], &ics[i]) else {
             continue;
@@ -800,26 +800,20 @@ pub fn simulate_batch(
         let Some(k) = fast::FastNewmark::new(models[i], settings, &steppers[i], &u) else {
             continue;
         };
-        let key = k.signature();
-        let g = match keys.iter().position(|x| *x == key) {
-            Some(g) => g,
-            None => {
-                keys.push(key);
-                keys.len() - 1
-            }
-        };
         starts[i] = Some(((u, v, a), models[i].mesh_state(0.0, &u, &v, None).contact));
-        kernels[i] = Some(k);
-        match groups
-            .iter_mut()
-            .rev()
-            .find(|(gk, m)| *gk == g && m.len() < 4)
-        {
-            Some((_, members)) => members.push(i),
-            None => groups.push((g, vec![i])),
+        let fits = |g: &Vec<usize>| {
+            g.len() < 4
+                && kernels[g[0]]
+                    .as_ref()
+                    .is_some_and(|first| first.batches_with(&k))
+        };
+        match groups.iter_mut().find(|g| fits(g)) {
+            Some(members) => members.push(i),
+            None => groups.push(vec![i]),
         }
+        kernels[i] = Some(k);
     }
-    for (_, members) in &groups {
+    for members in &groups {
         if members.len() < 2 || !fast::batches_available() {
             continue;
         }
