@@ -195,34 +195,39 @@ impl LocalGeometry {
     /// The quantities at (ex_c + dx, ey_c + dy), the multiply-adds done by `A`.
     #[cfg(test)]
     fn eval<A: MulAdd>(&self, dx: f64, dy: f64) -> [f64; NQ] {
-        eval_geometry::<f64, A>(&self.c, dx, dy)
+        eval_geometry::<f64, A, NQ>(&self.c, dx, dy)
     }
 }
 
-/// The polynomials of [`LocalGeometry`] with coefficients `c` at (dx, dy), lane
-/// by lane: Horner in dx for each power of dy, then Horner in dy (written out
-/// for degree 3, so that each line is one vector operation per four quantities).
+/// The first M polynomials of [`LocalGeometry`] with coefficients `c` at
+/// (dx, dy), lane by lane (the others zero): Horner in dx for each power of dy,
+/// then Horner in dy (written out for degree 3, so that each line is one
+/// vector operation per four quantities).
 #[inline(always)]
-fn eval_geometry<L: Lane, A: MulAdd>(c: &[[[L; NQ]; NODES]; NODES], dx: L, dy: L) -> [L; NQ] {
+fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
+    c: &[[[L; NQ]; NODES]; NODES],
+    dx: L,
+    dy: L,
+) -> [L; NQ] {
     #[inline(always)]
-    fn fma<L: Lane, A: MulAdd>(a: &[L; NQ], b: L, c: &[L; NQ]) -> [L; NQ] {
-        let mut r = *c;
-        for q in 0..NQ {
+    fn fma<L: Lane, A: MulAdd, const M: usize>(a: &[L; NQ], b: L, c: &[L; NQ]) -> [L; NQ] {
+        let mut r = [L::splat(0.0); NQ];
+        for q in 0..M {
             r[q] = L::fma::<A>(a[q], b, c[q]);
         }
         r
     }
     const _: () = assert!(GEO_DEGREE == 3);
-    let a0 = fma::<L, A>(
-        &fma::<L, A>(&fma::<L, A>(&c[0][3], dx, &c[0][2]), dx, &c[0][1]),
+    let a0 = fma::<L, A, M>(
+        &fma::<L, A, M>(&fma::<L, A, M>(&c[0][3], dx, &c[0][2]), dx, &c[0][1]),
         dx,
         &c[0][0],
     );
-    let a1 = fma::<L, A>(&fma::<L, A>(&c[1][2], dx, &c[1][1]), dx, &c[1][0]);
-    let a2 = fma::<L, A>(&c[2][1], dx, &c[2][0]);
-    let p = fma::<L, A>(&c[3][0], dy, &a2);
-    let p = fma::<L, A>(&p, dy, &a1);
-    fma::<L, A>(&p, dy, &a0)
+    let a1 = fma::<L, A, M>(&fma::<L, A, M>(&c[1][2], dx, &c[1][1]), dx, &c[1][0]);
+    let a2 = fma::<L, A, M>(&c[2][1], dx, &c[2][0]);
+    let p = fma::<L, A, M>(&c[3][0], dy, &a2);
+    let p = fma::<L, A, M>(&p, dy, &a1);
+    fma::<L, A, M>(&p, dy, &a0)
 }
 
 /// The constants of the centre-distance geometry.
@@ -291,10 +296,10 @@ impl Shape {
     /// from the library's functions (the values the local polynomials
     /// interpolate). Both forms: sin psi, cos psi, the part of the mesh
     /// deflection that depends on the centres (h = r_bp th_p + r_bg th_g - e -
-    /// b_0 - [2]) and the change of the line length d sin alpha [7]; the
-    /// exact form adds psi - alpha_0 [3]; the paper form adds the translational
-    /// gradient of p (x, y of the pinion) [3, 4] and the coefficients of the
-    /// pinion's translational velocities in p' [5, 6].
+    /// b_0 - [2]) and the change of the line length d sin alpha [3]; the
+    /// exact form adds psi - alpha_0 [4] (and three zeros); the paper form adds
+    /// the translational gradient of p (x, y of the pinion) [4, 5] and the
+    /// coefficients of the pinion's translational velocities in p' [6, 7].
     fn quantities(&self, paper: bool, ex: f64, ey: f64) -> [f64; NQ] {
         let sigma = ex * (2.0 + ex) + ey * ey;
         let da = self.dalpha(sigma);
@@ -323,15 +328,15 @@ impl Shape {
                 sp,
                 cp,
                 part,
+                dline,
                 sp + sa * cb,
                 cp + sa * sb,
                 sp - c3,
                 cp - c4,
-                dline,
             ]
         } else {
             // q = ... - R beta, b_t = b_0 + R dinv.
-            [sp, cp, r * (beta + dinv), dpsi, 0.0, 0.0, 0.0, dline]
+            [sp, cp, r * (beta + dinv), dline, dpsi, 0.0, 0.0, 0.0]
         }
     }
 
@@ -1011,13 +1016,18 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 }
             }
         }
-        let q = eval_geometry::<L, A>(&self.p.geo, dx, dy);
+        // The exact form needs five quantities, the paper form eight.
+        let q = if self.paper {
+            eval_geometry::<L, A, NQ>(&self.p.geo, dx, dy)
+        } else {
+            eval_geometry::<L, A, 5>(&self.p.geo, dx, dy)
+        };
         let p = &self.p;
         let (sp, cp) = (q[0], q[1]);
         let (ghx, ghy, hvx, hvy, dpsi) = if self.paper {
-            (q[3], q[4], q[5], q[6], zero)
+            (q[4], q[5], q[6], q[7], zero)
         } else {
-            (sp, cp, sp, cp, q[3])
+            (sp, cp, sp, cp, q[4])
         };
         let [rb0, rb1] = p.rb;
         let rot = L::fma::<A>(rb0, u1[2], L::fma::<A>(rb1, u1[5], p.rot_rate_offset * tl));
@@ -1044,7 +1054,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         };
         let angle = L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi);
         let k = match &self.pem {
-            Some(pem) if drive.any() => pem_stiffness::<L, A>(pem, p.line0, angle, q[7]),
+            Some(pem) if drive.any() => pem_stiffness::<L, A>(pem, p.line0, angle, q[3]),
             Some(_) => zero,
             None => {
                 let mut k = zero;
@@ -1465,7 +1475,7 @@ mod tests {
         let d0 = pair.centre_distance;
         let sh = Shape::new(rsum, d0);
         // Lengths (the centre-dependent part of h, the line length) scale with d0.
-        let scale = [1.0, 1.0, d0, 1.0, 1.0, 1.0, 1.0, d0];
+        let scale = [1.0, 1.0, d0, d0, 1.0, 1.0, 1.0, 1.0];
         for paper in [false, true] {
             for (exc, eyc) in [(0.0, 0.0), (1e-5, -3e-5), (-2e-4, 1e-4)] {
                 let geo = LocalGeometry::fit(
