@@ -786,12 +786,9 @@ struct Iteration<L: Lane> {
     ok: L::M,
 }
 
-/// One step's outcome, lane by lane: the new state, contact, h, iterations and
-/// whether the kernel took the step (else the reference stepper must).
+/// One step's outcome, lane by lane: contact, h, iterations and whether the
+/// kernel took the step (else the reference stepper must).
 struct StepOut<L: Lane> {
-    u: [L; NDOF],
-    v: [L; NDOF],
-    a: [L; NDOF],
     drive: L::M,
     h: L,
     iters: [u32; 4],
@@ -1115,9 +1112,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     #[inline(always)]
     fn step<A: MulAdd>(
         &mut self,
-        u: &[L; NDOF],
-        v: &[L; NDOF],
-        a: &[L; NDOF],
+        u: &mut [L; NDOF],
+        v: &mut [L; NDOF],
+        a: &mut [L; NDOF],
+        old: &mut [[L; NDOF]; 3],
         m: u64,
     ) -> StepOut<L> {
         let (dt, hdt2) = (L::splat(self.dt), L::splat(self.half_dt2));
@@ -1143,18 +1141,32 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
             let mut converged = L::M::yes();
             let mut finite = L::M::yes();
-            for i in 0..NDOF {
-                converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
-                finite = finite.and(x[i].is_finite());
-                u1[i] = L::select(active, L::fma::<A>(ck, x[i], u1[i]), u1[i]);
-                v1[i] = L::select(active, L::fma::<A>(cg, x[i], v1[i]), v1[i]);
-                a1[i] = L::select(active, a1[i] + x[i], a1[i]);
-            }
-            drive = active.pick(it.drive, drive);
-            h = L::select(active, it.h, h);
-            for (l, k) in iters.iter_mut().enumerate().take(L::N) {
-                if active.test(l) {
-                    *k = n;
+            if n == 1 {
+                // Every lane iterates the first time: no selection.
+                for i in 0..NDOF {
+                    converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
+                    finite = finite.and(x[i].is_finite());
+                    u1[i] = L::fma::<A>(ck, x[i], u1[i]);
+                    v1[i] = L::fma::<A>(cg, x[i], v1[i]);
+                    a1[i] = a1[i] + x[i];
+                }
+                drive = it.drive;
+                h = it.h;
+                iters = [1; 4];
+            } else {
+                for i in 0..NDOF {
+                    converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
+                    finite = finite.and(x[i].is_finite());
+                    u1[i] = L::select(active, L::fma::<A>(ck, x[i], u1[i]), u1[i]);
+                    v1[i] = L::select(active, L::fma::<A>(cg, x[i], v1[i]), v1[i]);
+                    a1[i] = L::select(active, a1[i] + x[i], a1[i]);
+                }
+                drive = active.pick(it.drive, drive);
+                h = L::select(active, it.h, h);
+                for (l, k) in iters.iter_mut().enumerate().take(L::N) {
+                    if active.test(l) {
+                        *k = n;
+                    }
                 }
             }
             let go_on = it.ok.and(converged.not());
@@ -1165,10 +1177,14 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 L::M::yes()
             });
             if !active.any() {
+                if !done.all() {
+                    // Some lane goes to the reference stepper: keep its start.
+                    *old = [*u, *v, *a];
+                }
+                *u = u1;
+                *v = v1;
+                *a = a1;
                 return StepOut {
-                    u: u1,
-                    v: v1,
-                    a: a1,
                     drive,
                     h,
                     iters,
@@ -1203,6 +1219,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut u = [zero; NDOF];
         let mut v = [zero; NDOF];
         let mut a = [zero; NDOF];
+        let mut old = [[zero; NDOF]; 3];
         for (l, s) in states.iter().enumerate() {
             for i in 0..NDOF {
                 u[i].put(l, s.0[i]);
@@ -1228,7 +1245,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut any_back = io.iter().any(|o| o.last == Contact::Back);
         for n in 0..n_steps {
             let m = n + 1;
-            let out = self.step::<A>(&u, &v, &a, m);
+            let out = self.step::<A>(&mut u, &mut v, &mut a, &mut old, m);
             let mut h = out.h;
             let mut drive = out.drive;
             let mut now = [Contact::Separated; 4];
@@ -1238,14 +1255,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     iterations[l] += out.iters[l] as u64;
                     max_iters[l] = max_iters[l].max(out.iters[l]);
                 }
-                u = out.u;
-                v = out.v;
-                a = out.a;
             } else {
-                let (u0, v0, a0) = (u, v, a);
-                u = out.u;
-                v = out.v;
-                a = out.a;
+                let [u0, v0, a0] = old;
                 for l in 0..L::N {
                     if out.ok.test(l) {
                         fast_steps[l] += 1;
@@ -1383,7 +1394,9 @@ fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L) -> L {
         .max(L::splat(0.0))
         .min_of(L::splat((coeffs.len() - 1) as f64));
     let w = u - i;
-    let [c0, c1, c2, c3] = L::rows(coeffs, i);
+    // SAFETY: i is an integer in 0..coeffs.len() (max and min of a truncation;
+    // f64::max gives 0 for a NaN).
+    let [c0, c1, c2, c3] = unsafe { L::rows(coeffs, i) };
     L::fma::<A>(L::fma::<A>(L::fma::<A>(c3, w, c2), w, c1), w, c0)
 }
 

@@ -123,9 +123,12 @@ pub(crate) trait Lane:
     fn select(m: Self::M, a: Self, b: Self) -> Self;
     /// The integer part (towards zero).
     fn trunc(self) -> Self;
-    /// Row `idx` of `table` for each lane, as four columns (`idx` holds
-    /// integers in 0..table.len()).
-    fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4];
+    /// Row `idx` of `table` for each lane, as four columns.
+    ///
+    /// # Safety
+    ///
+    /// Every lane of `idx` holds an integer in 0..table.len().
+    unsafe fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4];
 }
 
 impl Lane for f64 {
@@ -200,7 +203,7 @@ impl Lane for f64 {
         f64::trunc(self)
     }
     #[inline(always)]
-    fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
+    unsafe fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
         table[idx as usize]
     }
 }
@@ -370,7 +373,7 @@ mod portable {
             X4(each4!(|l: usize| self.0[l].trunc()))
         }
         #[inline(always)]
-        fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
+        unsafe fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
             let r = each4!(|l: usize| table[idx.0[l] as usize]);
             [0, 1, 2, 3].map(|k| X4(each4!(|l: usize| r[l][k])))
         }
@@ -619,14 +622,17 @@ mod avx {
             unsafe { X4(_mm256_round_pd::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(self.0)) }
         }
         #[inline(always)]
-        fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
+        unsafe fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
             unsafe {
-                let i = to_array(idx.0);
+                let mut i = [0i32; 4];
+                _mm_storeu_si128(i.as_mut_ptr().cast(), _mm256_cvttpd_epi32(idx.0));
+                // The callers clamp idx to the rows; check it where it is cheap.
+                debug_assert!(i.iter().all(|&k| k >= 0 && (k as usize) < table.len()));
                 let r = [
-                    from_array(table[i[0] as usize]),
-                    from_array(table[i[1] as usize]),
-                    from_array(table[i[2] as usize]),
-                    from_array(table[i[3] as usize]),
+                    _mm256_loadu_pd(table.get_unchecked(i[0] as usize).as_ptr()),
+                    _mm256_loadu_pd(table.get_unchecked(i[1] as usize).as_ptr()),
+                    _mm256_loadu_pd(table.get_unchecked(i[2] as usize).as_ptr()),
+                    _mm256_loadu_pd(table.get_unchecked(i[3] as usize).as_ptr()),
                 ];
                 // Transpose the four rows into four columns.
                 let t0 = _mm256_unpacklo_pd(r[0], r[1]);
@@ -707,7 +713,8 @@ mod tests {
             [5.0, 6.0, 7.0, 8.0],
             [9.0, 10.0, 11.0, 12.0],
         ];
-        let cols = X4::rows(&table, X4::of([2.0, 0.0, 1.0, 2.0]));
+        // SAFETY: the rows exist.
+        let cols = unsafe { X4::rows(&table, X4::of([2.0, 0.0, 1.0, 2.0])) };
         for (k, col) in cols.iter().enumerate() {
             assert_eq!(
                 col.lanes(),
