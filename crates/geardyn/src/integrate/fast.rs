@@ -345,55 +345,26 @@ impl Shape {
         self.rsum * self.dinv(ex * (2.0 + ex) + ey * ey)
     }
 }
-/// cos and sin of Omega t + phase, advanced by rotation.
+
+/// The constants of one gear's unbalance angle Omega t + phase: its speed,
+/// phase, the step and the rotation by Omega dt ([`Rotors`] advances it).
 #[derive(Debug, Clone, Copy)]
 struct Rotor {
     speed: f64,
     phase: f64,
-    dt: f64,
     step_cos: f64,
     step_sin: f64,
-    index: u64,
-    cos: f64,
-    sin: f64,
 }
 
 impl Rotor {
     fn new(speed: f64, phase: f64, dt: f64) -> Self {
         let (s, c) = (speed * dt).sin_cos();
-        let mut r = Rotor {
+        Rotor {
             speed,
             phase,
-            dt,
             step_cos: c,
             step_sin: s,
-            index: 0,
-            cos: 1.0,
-            sin: 0.0,
-        };
-        r.exact(0);
-        r
-    }
-
-    fn exact(&mut self, m: u64) {
-        let (s, c) = (self.speed * (m as f64 * self.dt) + self.phase).sin_cos();
-        self.index = m;
-        self.sin = s;
-        self.cos = c;
-    }
-
-    /// (sin, cos) of Omega m dt + phase.
-    #[inline(always)]
-    fn at(&mut self, m: u64) -> (f64, f64) {
-        if m == self.index + 1 && m % RESYNC != 0 {
-            let (s, c) = (self.sin, self.cos);
-            self.sin = s * self.step_cos + c * self.step_sin;
-            self.cos = c * self.step_cos - s * self.step_sin;
-            self.index = m;
-        } else if m != self.index {
-            self.exact(m);
         }
-        (self.sin, self.cos)
     }
 }
 
@@ -775,6 +746,80 @@ struct Engine<'l, 'a, L: Lane> {
     /// The potential-energy tables all lanes share (None: each lane's own
     /// stiffness model, evaluated lane by lane).
     pem: Option<PemLookup>,
+    rotors: Rotors<L>,
+}
+
+/// [`Rotor`] for each gear and lane: cos and sin of Omega t + phase advanced
+/// by the same rotation, recomputed exactly at the same steps.
+struct Rotors<L: Lane> {
+    speed: [L; 2],
+    phase: [L; 2],
+    step_cos: [L; 2],
+    step_sin: [L; 2],
+    sin: [L; 2],
+    cos: [L; 2],
+    index: u64,
+    dt: f64,
+}
+
+impl<L: Lane> Rotors<L> {
+    fn new(lanes: &[FastNewmark]) -> Self {
+        let rotors: Vec<[Rotor; 2]> = lanes.iter().map(|k| k.rotors).collect();
+        Self::of(&rotors, lanes[0].dt)
+    }
+
+    /// The rotors of each lane, for steps of `dt`.
+    fn of(rotors: &[[Rotor; 2]], dt: f64) -> Self {
+        let g = |f: &dyn Fn(&Rotor) -> f64, i: usize| {
+            let mut x = L::splat(0.0);
+            for (l, r) in rotors.iter().enumerate() {
+                x.put(l, f(&r[i]));
+            }
+            x
+        };
+        let pair = |f: &dyn Fn(&Rotor) -> f64| [g(f, 0), g(f, 1)];
+        let mut r = Rotors {
+            speed: pair(&|r| r.speed),
+            phase: pair(&|r| r.phase),
+            step_cos: pair(&|r| r.step_cos),
+            step_sin: pair(&|r| r.step_sin),
+            sin: pair(&|_| 0.0),
+            cos: pair(&|_| 1.0),
+            index: 0,
+            dt,
+        };
+        r.exact(0);
+        r
+    }
+
+    /// Exact values at step m, as [`Rotor::exact`].
+    fn exact(&mut self, m: u64) {
+        for i in 0..2 {
+            for l in 0..L::N {
+                let arg = self.speed[i].get(l) * (m as f64 * self.dt) + self.phase[i].get(l);
+                let (s, c) = arg.sin_cos();
+                self.sin[i].put(l, s);
+                self.cos[i].put(l, c);
+            }
+        }
+        self.index = m;
+    }
+
+    /// (sin, cos) of each gear's Omega m dt + phase, as [`Rotor::at`].
+    #[inline(always)]
+    fn at(&mut self, m: u64) -> ([L; 2], [L; 2]) {
+        if m == self.index + 1 && m % RESYNC != 0 {
+            for i in 0..2 {
+                let (s, c) = (self.sin[i], self.cos[i]);
+                self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
+                self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
+            }
+            self.index = m;
+        } else if m != self.index {
+            self.exact(m);
+        }
+        (self.sin, self.cos)
+    }
 }
 
 /// One Newton iteration's outcome, lane by lane: the correction of a, whether
@@ -836,6 +881,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 Stiff::Pem(t) => Some(t.clone()),
                 Stiff::Other(_) => None,
             },
+            rotors: Rotors::new(lanes),
             lanes,
             p,
         };
@@ -935,14 +981,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let zero = L::splat(0.0);
         let mut trig = [(zero, zero); 2];
         let mut schur_inv = [zero; 2];
+        let (rs, rc) = self.rotors.at(m);
         for i in 0..2 {
             let o = 3 * i;
-            let (mut sn, mut cn) = (zero, zero);
-            for l in 0..L::N {
-                let (s, c) = self.lanes[l].rotors[i].at(m);
-                sn.put(l, s);
-                cn.put(l, c);
-            }
+            let (sn, cn) = (rs[i], rc[i]);
             let p = &self.p;
             let me = p.me[i];
             let (sf, cf) = Self::sin_cos_small::<A>(u1[o + 2]);
@@ -1199,6 +1241,20 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     fn park(&mut self, l: usize, src: usize) {
         self.lanes[l] = self.lanes[src].clone();
         self.p = pack(self.lanes);
+        let r = &mut self.rotors;
+        for x in [
+            &mut r.speed,
+            &mut r.phase,
+            &mut r.step_cos,
+            &mut r.step_sin,
+            &mut r.sin,
+            &mut r.cos,
+        ] {
+            for xi in x.iter_mut() {
+                let v = xi.get(src);
+                xi.put(l, v);
+            }
+        }
         for k in 0..L::N {
             self.load_geometry(k);
         }
@@ -1566,9 +1622,11 @@ mod tests {
 
     #[test]
     fn rotor_follows_the_angle() {
-        let mut r = Rotor::new(628.3, 0.3, 1e-9);
+        let rotor = Rotor::new(628.3, 0.3, 1e-9);
+        let mut r = Rotors::<f64>::of(&[[rotor, rotor]], 1e-9);
         for m in 1..=100_000u64 {
             let (s, c) = r.at(m);
+            let (s, c) = (s[1], c[1]);
             let (se, ce) = (628.3 * (m as f64 * 1e-9) + 0.3).sin_cos();
             // Each rotation adds at most about 2 ulp; the exact recomputation
             // every RESYNC steps bounds the drift.
@@ -1582,6 +1640,6 @@ mod tests {
         }
         // A jump recomputes exactly.
         let (s, _) = r.at(5_000_000);
-        assert_eq!(s, (628.3 * (5_000_000f64 * 1e-9) + 0.3).sin());
+        assert_eq!(s[0], (628.3 * (5_000_000f64 * 1e-9) + 0.3).sin());
     }
 }
