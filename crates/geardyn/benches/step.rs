@@ -3,7 +3,7 @@
 #![allow(missing_docs)] // criterion macros generate undocumented items
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use geardyn::integrate::{simulate, InitialCondition, Kernel, Record, RecordSink, Settings};
+use geardyn::integrate::{simulate, simulate_batch, InitialCondition, Kernel, Record, RecordSink, Settings};
 use geardyn::model::{GearPairModel, MeshLaw};
 use geardyn::presets::paper_system;
 
@@ -70,6 +70,41 @@ fn steps(c: &mut Criterion) {
         g.sample_size(20);
         g.bench_function("10000 steps", |b| {
             b.iter(|| simulate(&m, &s, &ic, &mut Null).unwrap())
+        });
+        g.finish();
+    }
+    // Simulations 1 to 4 (three with unbalance) as one batch (throughput: steps of all four).
+    for (name, law) in [
+        ("batch_of_4_paper_form", MeshLaw::Paper),
+        ("batch_of_4_exact_form", MeshLaw::Exact),
+    ] {
+        let models: Vec<GearPairModel> = (1..=4)
+            .map(|sim| GearPairModel::new(paper_system(sim, law)).unwrap())
+            .collect();
+        let refs: Vec<&GearPairModel> = models.iter().collect();
+        let ics: Vec<InitialCondition> = models
+            .iter()
+            .map(|m| InitialCondition::Given {
+                u: geardyn::integrate::static_equilibrium(m).unwrap(),
+                v: [0.0; 6],
+            })
+            .collect();
+        let s = Settings {
+            dt: 1e-9,
+            duration: n as f64 * 1e-9,
+            record_every: 0,
+            ..Default::default()
+        };
+        let mut g = c.benchmark_group(name);
+        g.throughput(criterion::Throughput::Elements(4 * n));
+        g.sample_size(20);
+        g.bench_function("4 x 10000 steps", |b| {
+            b.iter(|| {
+                let mut sinks = [Null, Null, Null, Null];
+                let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+                    sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+                simulate_batch(&refs, &s, &ics, &mut dyn_sinks)
+            })
         });
         g.finish();
     }
