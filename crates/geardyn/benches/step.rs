@@ -3,7 +3,9 @@
 #![allow(missing_docs)] // criterion macros generate undocumented items
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use geardyn::integrate::{simulate, simulate_batch, InitialCondition, Kernel, Record, RecordSink, Settings};
+use geardyn::integrate::{
+    simulate, simulate_batch, InitialCondition, Kernel, Record, RecordSink, Settings,
+};
 use geardyn::model::{GearPairModel, MeshLaw};
 use geardyn::presets::paper_system;
 

@@ -1292,6 +1292,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut fast_steps = [0u64; 4];
         let mut iterations = [0u64; 4];
         let mut max_iters = [0u32; 4];
+        // Steps every lane took in the kernel with one Newton iteration.
+        let mut common = 0u64;
+        // Whether a lane stopped in this step.
+        let mut died = false;
         // Lane by lane: whether the last contact was on the drive flanks, and
         // whether any lane's last contact was on the coast flanks.
         let mut last_drive = L::M::no();
@@ -1306,10 +1310,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             let mut drive = out.drive;
             let mut now = [Contact::Separated; 4];
             if out.ok.all() {
-                for l in 0..L::N {
-                    fast_steps[l] += 1;
-                    iterations[l] += out.iters[l] as u64;
-                    max_iters[l] = max_iters[l].max(out.iters[l]);
+                if out.iters == [1; 4] {
+                    // The common step: every lane in the kernel, one iteration.
+                    common += 1;
+                } else {
+                    for l in 0..L::N {
+                        fast_steps[l] += 1;
+                        iterations[l] += out.iters[l] as u64;
+                        max_iters[l] = max_iters[l].max(out.iters[l]);
+                    }
                 }
             } else {
                 let [u0, v0, a0] = old;
@@ -1340,16 +1349,20 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                             if io[l].live {
                                 io[l].result = Err(e);
                                 io[l].live = false;
+                                died = true;
                             }
                         }
                     }
                 }
             }
             // Runaway: x or y of either gear, or h, beyond the limit.
-            let mut run_away = h.abs().gt(lim);
-            for i in [0, 1, 3, 4] {
-                run_away = run_away.or(u[i].abs().gt(lim));
-            }
+            let run_away = h
+                .abs()
+                .gt(lim)
+                .or(u[0].abs().gt(lim))
+                .or(u[1].abs().gt(lim))
+                .or(u[3].abs().gt(lim))
+                .or(u[4].abs().gt(lim));
             if run_away.any() {
                 for (l, o) in io.iter_mut().enumerate() {
                     if run_away.test(l) && o.live {
@@ -1363,6 +1376,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                             state: lane_of(&u, l),
                         });
                         o.live = false;
+                        died = true;
                     }
                 }
             }
@@ -1399,6 +1413,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     {
                         o.result = Err(e);
                         o.live = false;
+                        died = true;
                     }
                 }
             }
@@ -1409,7 +1424,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     o.sink.progress(m, n_steps);
                 }
             }
-            if io.iter().any(|o| !o.live && !o.parked) {
+            if died {
+                died = false;
                 // Park each newly dead lane on a live one; stop when none is left.
                 let Some(src) = io.iter().position(|o| o.live) else {
                     return;
@@ -1430,9 +1446,14 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         }
         for (l, o) in io.iter_mut().enumerate() {
             o.stats.steps = n_steps;
-            o.stats.kernel_steps += fast_steps[l];
-            o.stats.newton_iterations += iterations[l];
-            o.stats.max_newton_iterations = o.stats.max_newton_iterations.max(max_iters[l]);
+            o.stats.kernel_steps += fast_steps[l] + common;
+            o.stats.newton_iterations += iterations[l] + common;
+            let most = if common > 0 {
+                max_iters[l].max(1)
+            } else {
+                max_iters[l]
+            };
+            o.stats.max_newton_iterations = o.stats.max_newton_iterations.max(most);
             states[l] = (lane_of(&u, l), lane_of(&v, l), lane_of(&a, l));
         }
     }
