@@ -830,3 +830,66 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
         assert!(bad.iter().all(|r| r.is_err()));
     }
 }
+
+#[test]
+fn a_lane_that_runs_away_stops_alone() {
+    // A batch of four in which the second model runs away (a 5 mm transmission
+    // error): its error is its single run's, and the other three go on to the
+    // end with their single runs' records and statistics.
+    let mut wild = paper_system(1, MeshLaw::Exact);
+    wild.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: 13194.7,
+        amplitudes: vec![5e-3],
+        phases: vec![0.0],
+    };
+    let models = [
+        model(paper_system(1, MeshLaw::Exact)),
+        model(wild),
+        model(paper_system(5, MeshLaw::Exact)),
+        model(paper_system(2, MeshLaw::Exact)),
+    ];
+    let s = Settings {
+        dt: 1e-7,
+        duration: 1e-2,
+        record_every: 50,
+        ..Default::default()
+    };
+    let ics = [InitialCondition::StaticEquilibrium; 4];
+    let refs: Vec<&GearPairModel> = models.iter().collect();
+    let mut sinks: Vec<Vec<Record>> = vec![Vec::new(); 4];
+    let mut dyn_sinks: Vec<&mut dyn RecordSink> =
+        sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+    let batched = simulate_batch(&refs, &s, &ics, &mut dyn_sinks);
+    drop(dyn_sinks);
+    for (i, m) in models.iter().enumerate() {
+        let mut single: Vec<Record> = Vec::new();
+        let r = simulate(m, &s, &ics[i], &mut single);
+        match (&r, &batched[i]) {
+            (Ok(a), Ok(b)) => {
+                assert_eq!(single, sinks[i], "model {i}");
+                assert_eq!(a.steps, b.steps);
+                assert_eq!(a.kernel_steps, b.kernel_steps);
+                assert_eq!(a.newton_iterations, b.newton_iterations);
+                assert_eq!(a.contact_losses, b.contact_losses);
+            }
+            (
+                Err(geardyn::Error::Integration {
+                    step: sa,
+                    state: ua,
+                    ..
+                }),
+                Err(geardyn::Error::Integration {
+                    step: sb,
+                    state: ub,
+                    ..
+                }),
+            ) => {
+                assert_eq!(i, 1);
+                assert_eq!((sa, ua), (sb, ub));
+                assert_eq!(single, sinks[i], "records before the runaway");
+            }
+            other => panic!("model {i}: {other:?}"),
+        }
+    }
+    assert!(batched[1].is_err() && batched[0].is_ok() && batched[3].is_ok());
+}
