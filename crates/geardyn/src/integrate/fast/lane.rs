@@ -204,7 +204,8 @@ impl Lane for f64 {
     }
     #[inline(always)]
     unsafe fn rows(table: &[[f64; 4]], idx: Self) -> [Self; 4] {
-        table[idx as usize]
+        // SAFETY: idx is an integer in 0..table.len() (the caller's promise).
+        unsafe { *table.get_unchecked(idx.to_int_unchecked::<usize>()) }
     }
 }
 
