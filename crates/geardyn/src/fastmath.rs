@@ -5,6 +5,25 @@
 //! below 4e-20 of the result (about 1/5000 of an ulp), and the library function
 //! otherwise.
 
+// The library functions beyond the series' range, out of line: inlined, the
+// compiler may evaluate them speculatively on every call (they have no side
+// effects) and select, which costs a library call where the series applies.
+#[cold]
+#[inline(never)]
+fn library_sin_cos(d: f64) -> (f64, f64) {
+    d.sin_cos()
+}
+#[cold]
+#[inline(never)]
+fn library_atan(t: f64) -> f64 {
+    t.atan()
+}
+#[cold]
+#[inline(never)]
+fn library_asin(x: f64) -> f64 {
+    x.asin()
+}
+
 /// Largest argument for the series.
 pub const SMALL: f64 = 5e-3;
 
@@ -15,7 +34,7 @@ pub fn atan(t: f64) -> f64 {
         let t2 = t * t;
         t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 * (1.0 / 7.0))))
     } else {
-        t.atan()
+        library_atan(t)
     }
 }
 
@@ -26,7 +45,7 @@ pub fn asin(x: f64) -> f64 {
         let x2 = x * x;
         x * (1.0 + x2 * (1.0 / 6.0 + x2 * (3.0 / 40.0 + x2 * (5.0 / 112.0))))
     } else {
-        x.asin()
+        library_asin(x)
     }
 }
 
@@ -39,7 +58,7 @@ pub fn sin_cos(d: f64) -> (f64, f64) {
         let c = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))));
         (s, c)
     } else {
-        d.sin_cos()
+        library_sin_cos(d)
     }
 }
 
@@ -87,7 +106,7 @@ pub fn atan_by<A: MulAdd>(t: f64) -> f64 {
         let p = A::mul_add(-t2, p, 1.0);
         t * p
     } else {
-        t.atan()
+        library_atan(t)
     }
 }
 
@@ -105,7 +124,7 @@ pub fn sin_cos_by<A: MulAdd>(d: f64) -> (f64, f64) {
         let c = A::mul_add(-d2, c, 1.0);
         (d * s, c)
     } else {
-        d.sin_cos()
+        library_sin_cos(d)
     }
 }
 

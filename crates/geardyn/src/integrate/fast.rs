@@ -906,25 +906,48 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         }
     }
 
-    /// (sin d, cos d) as [`fastmath::sin_cos_small_by`], lane by lane.
+    /// (sin d, cos d) as [`fastmath::sin_cos_small_by`], lane by lane: its
+    /// short series below 1e-4, its long one below [`fastmath::SMALL`], both
+    /// in vector operations where every lane is below SMALL.
     #[inline(always)]
     fn sin_cos_small<A: MulAdd>(d: L) -> (L, L) {
-        if d.abs().lt(L::splat(1e-4)).all() {
-            let d2 = d * d;
+        let ad = d.abs();
+        let tiny = ad.lt(L::splat(1e-4));
+        let d2 = d * d;
+        let one = L::splat(1.0);
+        #[inline(always)]
+        fn short<L: Lane, A: MulAdd>(d: L, d2: L, one: L) -> (L, L) {
             let s = L::fma::<A>(-d2, L::splat(1.0 / 120.0), L::splat(1.0 / 6.0));
-            let s = L::fma::<A>(-d2, s, L::splat(1.0));
+            let s = L::fma::<A>(-d2, s, one);
             let c = L::fma::<A>(-d2, L::splat(1.0 / 24.0), L::splat(0.5));
-            let c = L::fma::<A>(-d2, c, L::splat(1.0));
+            let c = L::fma::<A>(-d2, c, one);
             (d * s, c)
-        } else {
-            let (mut s, mut c) = (d, d);
-            for l in 0..L::N {
-                let (sl, cl) = fastmath::sin_cos_small_by::<A>(d.get(l));
-                s.put(l, sl);
-                c.put(l, cl);
-            }
-            (s, c)
         }
+        if tiny.all() {
+            return short::<L, A>(d, d2, one);
+        }
+        if ad.lt(L::splat(fastmath::SMALL)).all() {
+            let s = L::fma::<A>(-d2, L::splat(1.0 / 5040.0), L::splat(1.0 / 120.0));
+            let s = L::fma::<A>(-d2, s, L::splat(1.0 / 6.0));
+            let s = L::fma::<A>(-d2, s, one);
+            let c = L::fma::<A>(-d2, L::splat(1.0 / 40320.0), L::splat(1.0 / 720.0));
+            let c = L::fma::<A>(-d2, c, L::splat(1.0 / 24.0));
+            let c = L::fma::<A>(-d2, c, L::splat(0.5));
+            let c = L::fma::<A>(-d2, c, one);
+            let (s, c) = (d * s, c);
+            if !tiny.any() {
+                return (s, c);
+            }
+            let (ss, cs) = short::<L, A>(d, d2, one);
+            return (L::select(tiny, ss, s), L::select(tiny, cs, c));
+        }
+        let (mut s, mut c) = (d, d);
+        for l in 0..L::N {
+            let (sl, cl) = fastmath::sin_cos_small_by::<A>(d.get(l));
+            s.put(l, sl);
+            c.put(l, cl);
+        }
+        (s, c)
     }
 
     /// Solves the arrow-shaped block system A x = b (unbalance couplings), with
@@ -1124,16 +1147,19 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             ),
         );
         let force = L::fma::<A>(k, h, c * hd);
-        // gh = (ghx, ghy, r_bp, -ghx, -ghy, r_bg).
-        let gh_dot = |x: &[L; NDOF]| {
+        // gh = (ghx, ghy, r_bp, -ghx, -ghy, r_bg). (A function, not a closure:
+        // a closure is compiled without the loop's target features.)
+        #[inline(always)]
+        fn gh_dot<L: Lane, A: MulAdd>(gh: [L; 4], x: &[L; NDOF]) -> L {
+            let [ghx, ghy, rb0, rb1] = gh;
             L::fma::<A>(
                 ghx,
                 x[0] - x[3],
                 L::fma::<A>(ghy, x[1] - x[4], L::fma::<A>(rb0, x[2], rb1 * x[5])),
             )
-        };
-        let ghp = gh_dot(&x0);
-        let gy = gh_dot(&ag);
+        }
+        let ghp = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &x0);
+        let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &ag);
         let lambda = L::fma::<A>(w, ghp, force) / L::fma::<A>(w, gy, L::splat(1.0));
         let lambda = L::select(drive, lambda, zero);
         let mut x = x0;
