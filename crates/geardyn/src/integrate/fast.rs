@@ -14,9 +14,10 @@
 //!   e_y = (y_g - y_p) / d_0 alone. Each is replaced by its polynomial of
 //!   total degree 3 interpolating at the Chebyshev nodes of a square of half
 //!   width 2e-6 about the current operating point ([`LocalGeometry`]),
-//!   re-fitted when the state leaves the square: eight quantities, one
-//!   vectorised Horner scheme of nine multiply-adds. The fourth-order terms
-//!   left out are below 1e-22 of their scale (test
+//!   re-fitted when the state leaves the square: five quantities (exact form)
+//!   or eight (paper form), one Horner scheme of nine multiply-adds each. The
+//!   polynomials agree with the functions within 32 ulp of each quantity's
+//!   largest value on the square plus 1e-22 of its scale (test
 //!   `geometry_polynomials_match_the_functions`): exact to rounding.
 //! - **One division for k_m.** The tooth-pair compliances come from the
 //!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
@@ -31,6 +32,14 @@
 //!   by a rotation each step, recomputed exactly every 64 steps (error below
 //!   64 x 2 ulp); the small perturbation phi by its series. With equal x and y
 //!   support terms the Schur complement of the arrow block is a constant.
+//! - **Several simulations at once.** The loop is written once, generic over
+//!   the lane type ([`lane::Lane`]): `f64` for one simulation, [`X4`] for four
+//!   side by side in AVX registers (`simulate_batch`). Every lane performs the
+//!   same operations in the same order, so a lane's results are a single
+//!   run's bit for bit; what differs between lanes is data (masks select per
+//!   lane, table rows are read per lane and transposed), and what cannot be
+//!   done in lanes (a refit, a library sin/cos, a step handed to the
+//!   reference stepper) is done lane by lane.
 //! - **Fused multiply-adds where the processor has them.** The loop is
 //!   compiled twice, with and without the AVX and FMA instructions, and the
 //!   FMA copy runs where `is_x86_feature_detected!` says so (always on
@@ -747,6 +756,8 @@ struct Engine<'l, 'a, L: Lane> {
     /// stiffness model, evaluated lane by lane).
     pem: Option<PemLookup>,
     rotors: Rotors<L>,
+    /// The table intervals each candidate pair read last.
+    intervals: [[Interval<L>; 2]; MAX_PAIRS + 2],
 }
 
 /// [`Rotor`] for each gear and lane: cos and sin of Omega t + phase advanced
@@ -882,6 +893,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 Stiff::Other(_) => None,
             },
             rotors: Rotors::new(lanes),
+            intervals: [[Interval::none(); 2]; MAX_PAIRS + 2],
             lanes,
             p,
         };
@@ -1116,7 +1128,9 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         };
         let angle = L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi);
         let k = match &self.pem {
-            Some(pem) if drive.any() => pem_stiffness::<L, A>(pem, p.line0, angle, q[3]),
+            Some(pem) if drive.any() => {
+                pem_stiffness::<L, A>(pem, p.line0, angle, q[3], &mut self.intervals)
+            }
             Some(_) => zero,
             None => {
                 let mut k = zero;
@@ -1485,21 +1499,48 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     }
 }
 
+/// The interval of a uniform table that one candidate pair read last, lane by
+/// lane, with its cubic's coefficients: the next lookup in the same interval
+/// (the next few hundred steps at the paper's dt) needs neither the index nor
+/// the load.
+#[derive(Clone, Copy)]
+struct Interval<L: Lane> {
+    i: L,
+    c: [L; 4],
+}
+
+impl<L: Lane> Interval<L> {
+    /// No interval yet (the first lookup reads one).
+    fn none() -> Self {
+        Interval {
+            i: L::splat(-10.0),
+            c: [L::splat(0.0); 4],
+        }
+    }
+}
+
 /// A uniform table's value at `x`, lane by lane, as [`UniformTable::eval_by`]
-/// computes it.
+/// computes it, the interval read from `last` when every lane is still in it.
 #[inline(always)]
-fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L) -> L {
+fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L, last: &mut Interval<L>) -> L {
     let (x0, inv_h, coeffs) = t.raw();
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let u = (x - L::splat(x0)) * L::splat(inv_h);
-    // Truncation clamped to the intervals, as the scalar lookup does.
-    let i = u
-        .trunc()
-        .max(L::splat(0.0))
-        .min_of(L::splat((coeffs.len() - 1) as f64));
-    let w = u - i;
-    // SAFETY: i is an integer in 0..coeffs.len() (max and min of a truncation;
-    // f64::max gives 0 for a NaN).
-    let [c0, c1, c2, c3] = unsafe { L::rows(coeffs, i) };
+    // u - i is exact here, and lies in [0, 1) exactly when i = floor(u).
+    let mut w = u - last.i;
+    if !w.ge(zero).and(w.lt(one)).all() {
+        // Truncation clamped to the intervals, as the scalar lookup does.
+        let i = u
+            .trunc()
+            .max(zero)
+            .min_of(L::splat((coeffs.len() - 1) as f64));
+        // SAFETY: i is an integer in 0..coeffs.len() (max and min of a
+        // truncation; f64::max gives 0 for a NaN).
+        last.c = unsafe { L::rows(coeffs, i) };
+        last.i = i;
+        w = u - i;
+    }
+    let [c0, c1, c2, c3] = last.c;
     L::fma::<A>(L::fma::<A>(L::fma::<A>(c3, w, c2), w, c1), w, c0)
 }
 
@@ -1508,7 +1549,13 @@ fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L) -> L {
 /// among the candidates base - p_b + j p_b, their stiffnesses summed as one
 /// fraction num / den (one division for double contact), then scaled.
 #[inline(always)]
-fn pem_stiffness<L: Lane, A: MulAdd>(p: &PemLookup, line0: L, angle: L, dline: L) -> L {
+fn pem_stiffness<L: Lane, A: MulAdd>(
+    p: &PemLookup,
+    line0: L,
+    angle: L,
+    dline: L,
+    last: &mut [[Interval<L>; 2]; MAX_PAIRS + 2],
+) -> L {
     let x = L::splat(p.pinion_base_radius) * angle * L::splat(p.inv_base_pitch);
     let f = x - x.trunc();
     let one = L::splat(1.0);
@@ -1520,11 +1567,12 @@ fn pem_stiffness<L: Lane, A: MulAdd>(p: &PemLookup, line0: L, angle: L, dline: L
     let (mut num, mut den) = (L::splat(0.0), one);
     let mut count = L::splat(0.0);
     let (tip, max) = (L::splat(p.pinion_tip_roll), L::splat(MAX_PAIRS as f64));
-    for _ in 0..p.candidates {
+    for last in last.iter_mut().take(p.candidates) {
         let m = s.ge(start).and(s.lt(tip)).and(count.lt(max));
         if m.any() {
-            let c =
-                L::splat(p.hertz) + table::<L, A>(&p.pinion, s) + table::<L, A>(&p.gear, line - s);
+            let c = L::splat(p.hertz)
+                + table::<L, A>(&p.pinion, s, &mut last[0])
+                + table::<L, A>(&p.gear, line - s, &mut last[1]);
             num = L::select(m, L::fma::<A>(num, c, den), num);
             den = L::select(m, den * c, den);
             count = L::select(m, count + one, count);
