@@ -13,12 +13,12 @@
 //!   coefficients) is a function of e_x = (x_g - x_p) / d_0 and
 //!   e_y = (y_g - y_p) / d_0 alone. Each is replaced by its polynomial of
 //!   total degree 3 interpolating at the Chebyshev nodes of a square of half
-//!   width 2e-6 about the current operating point ([`LocalGeometry`]),
+//!   width 5e-6 about the current operating point ([`LocalGeometry`]),
 //!   re-fitted when the state leaves the square: five quantities (exact form)
 //!   or eight (paper form), one Horner scheme of nine multiply-adds each. The
 //!   polynomials agree with the functions within 32 ulp of each quantity's
-//!   largest value on the square plus 1e-22 of its scale (test
-//!   `geometry_polynomials_match_the_functions`): exact to rounding.
+//!   largest value on the square plus 1/16 ulp of what the quantity is added
+//!   to (test `geometry_polynomials_match_the_functions`): exact to rounding.
 //! - **One division for k_m.** The tooth-pair compliances come from the
 //!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
 //!   one fraction, so double contact costs one division, not two.
@@ -77,8 +77,8 @@ pub enum Kernel {
 pub const GEO_DEGREE: usize = 3;
 /// Half width of the square of (e_x, e_y) about the operating point on which
 /// the geometry polynomials are fitted (a relative centre displacement of
-/// 2e-6 d_0, 0.38 um for the paper's pair).
-pub const GEO_HALF_WIDTH: f64 = 2e-6;
+/// 5e-6 d_0, 0.95 um for the paper's pair).
+pub const GEO_HALF_WIDTH: f64 = 5e-6;
 /// Chebyshev nodes per axis of the fit.
 const NODES: usize = GEO_DEGREE + 1;
 /// Number of geometric quantities the polynomials give.
@@ -1638,8 +1638,12 @@ mod tests {
         let rsum = pair.base_radius_sum();
         let d0 = pair.centre_distance;
         let sh = Shape::new(rsum, d0);
-        // Lengths (the centre-dependent part of h, the line length) scale with d0.
-        let scale = [1.0, 1.0, d0, d0, 1.0, 1.0, 1.0, 1.0];
+        // What each quantity is added to, whose rounding its error must stay
+        // below: sin psi and cos psi, the direction and rate coefficients and
+        // psi - alpha_0 (in an angle of order 1 rad) are of order 1; the
+        // centre-dependent part of h enters h (micrometres: 1e-5 m); the line
+        // length change enters d_0 sin alpha_0.
+        let scale = [1.0, 1.0, 1e-5, sh.line0, 1.0, 1.0, 1.0, 1.0];
         for paper in [false, true] {
             for (exc, eyc) in [(0.0, 0.0), (1e-5, -3e-5), (-2e-4, 1e-4)] {
                 let geo = LocalGeometry::fit(
@@ -1674,9 +1678,9 @@ mod tests {
                         for q in 0..NQ {
                             // Rounding (amplified by the monomial form): 32 ulp of the
                             // quantity's largest value on the square; truncation:
-                            // 1e-22 of its scale.
+                            // below 1/16 ulp of what it is added to.
                             let err = (got[q] - want[q]).abs();
-                            let tol = 1e-22 * scale[q] + 32.0 * f64::EPSILON * big[q];
+                            let tol = f64::EPSILON / 16.0 * scale[q] + 32.0 * f64::EPSILON * big[q];
                             worst = worst.max(err / tol);
                             assert!(
                                 err <= tol,
