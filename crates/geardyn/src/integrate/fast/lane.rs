@@ -218,8 +218,9 @@ use portable::M4;
 #[cfg(not(target_arch = "x86_64"))]
 pub(crate) use portable::X4;
 
-/// Four lanes as arrays (where there are no AVX registers).
-#[cfg(not(target_arch = "x86_64"))]
+/// Four lanes as arrays (where there are no AVX registers; compiled for the
+/// tests everywhere, which check it against the AVX lanes on x86-64).
+#[cfg(any(test, not(target_arch = "x86_64")))]
 mod portable {
     use super::{Lane, Mask};
     use crate::fastmath::MulAdd;
@@ -726,5 +727,39 @@ mod tests {
         k.put(2, true);
         assert_eq!(k.lanes(), [false, false, true, false]);
         assert!(k.any() && !k.all() && M4::yes().all() && !k.not().test(2));
+    }
+
+    #[test]
+    fn portable_lanes_do_what_one_lane_does() {
+        use super::portable::{M4 as P4, X4 as Y4};
+        let (xa, xb, xc) = (
+            [1.5, -2.7, f64::NAN, -0.5],
+            [0.25, 7.0, 1.0, -1e300],
+            [-1.0, 0.5, 2.0, 4.0],
+        );
+        let (a, b, c) = (Y4::of(xa), Y4::of(xb), Y4::of(xc));
+        let same = |p: f64, q: f64| p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan());
+        let r = Y4::fma::<Separate>(a, b, c).lanes();
+        let m = a.gt(b);
+        for l in 0..4 {
+            let (x, y, z) = (xa[l], xb[l], xc[l]);
+            assert!(same(r[l], f64::fma::<Separate>(x, y, z)));
+            assert!(same((a / b).lanes()[l], x / y) && same(a.max(b).lanes()[l], x.max(y)));
+            assert!(
+                same(a.min_of(b).lanes()[l], x.min(y)) && same(a.trunc().lanes()[l], x.trunc())
+            );
+            assert!(same(
+                Y4::select(m, a, b).lanes()[l],
+                if x > y { x } else { y }
+            ));
+            assert_eq!(a.ge(b).lanes()[l], x >= y);
+        }
+        let table = [[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]];
+        // SAFETY: the rows exist.
+        let cols = unsafe { Y4::rows(&table, Y4::of([1.0, 0.0, 1.0, 0.0])) };
+        assert_eq!(cols[3].lanes(), [8.0, 4.0, 8.0, 4.0]);
+        let mut k = P4::no();
+        k.put(1, true);
+        assert!(k.any() && !k.all() && k.test(1) && P4::yes().all());
     }
 }
