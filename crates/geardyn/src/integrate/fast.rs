@@ -537,7 +537,13 @@ impl<'a> FastNewmark<'a> {
         });
         let paper = p.mesh_law == MeshLaw::Paper;
         let x_limit = stepper.tol / ck;
-        let mut kernel = FastNewmark {
+        // The local geometry about the start (about the nominal centres if
+        // the start is out of range).
+        let ex = (start[3] - start[0]) / d0;
+        let ey = (start[4] - start[1]) / d0;
+        let ok = ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25;
+        let (ex, ey) = if ok { (ex, ey) } else { (0.0, 0.0) };
+        let kernel = FastNewmark {
             schur_inv_const,
             model,
             paper,
@@ -561,7 +567,7 @@ impl<'a> FastNewmark<'a> {
             x_weights: stepper.weights.map(|w| w / x_limit),
             me,
             gravity: g,
-            geo: LocalGeometry::fit(|_, _| [0.0; NQ], |_, _| 0.0, 0.0, 0.0),
+            geo: fit_geometry(&shape, paper, p.half_backlash, ex, ey),
             shape,
             rotors: [
                 Rotor::new(p.speeds[0], p.unbalance[0].phase, dt),
@@ -570,11 +576,6 @@ impl<'a> FastNewmark<'a> {
             stiff,
             max_iter: stepper.max_iter,
         };
-        let ex = (start[3] - start[0]) / d0;
-        let ey = (start[4] - start[1]) / d0;
-        let ok = ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25;
-        let (ex, ey) = if ok { (ex, ey) } else { (0.0, 0.0) };
-        kernel.refit(ex, ey);
         Some(kernel)
     }
 
@@ -600,13 +601,7 @@ impl<'a> FastNewmark<'a> {
     #[cold]
     #[inline(never)]
     fn refit(&mut self, ex: f64, ey: f64) {
-        let (sh, paper, hb) = (self.shape, self.paper, self.half_backlash);
-        self.geo = LocalGeometry::fit(
-            |x, y| sh.quantities(paper, x, y),
-            |x, y| hb + sh.backlash_change(x, y),
-            ex,
-            ey,
-        );
+        self.geo = fit_geometry(&self.shape, self.paper, self.half_backlash, ex, ey);
     }
 
     /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
@@ -650,11 +645,29 @@ impl<'a> FastNewmark<'a> {
 /// the loop for single runs, so that batches would not match them).
 pub(super) fn batches_available() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::env::var_os("GEARDYN_NO_FMA").is_none()
-        && std::arch::is_x86_feature_detected!("fma")
-        && std::arch::is_x86_feature_detected!("avx");
+    return fma_copy_available();
     #[allow(unreachable_code)]
     true
+}
+
+/// Whether the AVX and FMA copy of the loop runs here (x86-64 with both, and
+/// no `GEARDYN_NO_FMA`).
+#[cfg(target_arch = "x86_64")]
+fn fma_copy_available() -> bool {
+    std::env::var_os("GEARDYN_NO_FMA").is_none()
+        && std::arch::is_x86_feature_detected!("fma")
+        && std::arch::is_x86_feature_detected!("avx")
+}
+
+/// The local geometry polynomials of `shape` (paper or exact form, half
+/// backlash `hb`) about (ex, ey).
+fn fit_geometry(shape: &Shape, paper: bool, hb: f64, ex: f64, ey: f64) -> LocalGeometry {
+    LocalGeometry::fit(
+        |x, y| shape.quantities(paper, x, y),
+        |x, y| hb + shape.backlash_change(x, y),
+        ex,
+        ey,
+    )
 }
 
 /// What the loop keeps per simulation besides its kernel: the reference
@@ -685,10 +698,7 @@ pub(super) fn run_lanes<L: Lane>(
     n_steps: u64,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::env::var_os("GEARDYN_NO_FMA").is_none()
-        && std::arch::is_x86_feature_detected!("fma")
-        && std::arch::is_x86_feature_detected!("avx")
-    {
+    if fma_copy_available() {
         // SAFETY: the processor has the AVX and FMA instructions.
         return unsafe { run_lanes_fma::<L>(lanes, io, states, settings, n_steps) };
     }
