@@ -688,6 +688,18 @@ fn record(
     Ok(())
 }
 
+/// The state (u, v, a) at t = 0 and its contact: the initial condition and
+/// the acceleration from M a = -f(u, v, 0).
+fn start(
+    model: &GearPairModel,
+    stepper: &Stepper,
+    ic: &InitialCondition,
+) -> Result<(fast::State, Contact)> {
+    let (u, v) = initial_state(model, ic)?;
+    let a = stepper.acceleration(0.0, &u, &v, 0)?;
+    Ok(((u, v, a), model.mesh_state(0.0, &u, &v, None).contact))
+}
+
 /// Integrates `model` from the initial condition, streaming records to `sink`:
 /// fixed steps of `settings.dt`, or error-controlled steps with event location
 /// when `settings.adaptive` is set.
@@ -702,12 +714,10 @@ pub fn simulate(
         return simulate_adaptive(model, settings, &ad, ic, sink);
     }
     let clock = Instant::now();
-    let (mut u, mut v) = initial_state(model, ic)?;
     let dt = settings.dt;
     let n_steps = settings.steps();
     let stepper = Stepper::new(model, settings);
-    let mut a = stepper.acceleration(0.0, &u, &v, 0)?;
-    let mut last_contact = model.mesh_state(0.0, &u, &v, None).contact;
+    let ((mut u, mut v, mut a), mut last_contact) = start(model, &stepper, ic)?;
     let mut stats = Stats::default();
     if settings.record_every > 0 {
         record(model, 0.0, &u, &v, &mut stats, sink)?;
@@ -791,16 +801,14 @@ pub fn simulate_batch(
     let mut starts: Vec<Option<(fast::State, Contact)>> = (0..n).map(|_| None).collect();
     let mut kernels: Vec<Option<fast::FastNewmark>> = (0..n).map(|_| None).collect();
     for i in 0..n {
-        let Ok((u, v)) = initial_state(models[i], &ics[i]) else {
+        // (A model that cannot start runs alone, which reports why.)
+        let Ok(begin) = start(models[i], &steppers[i], &ics[i]) else {
             continue;
         };
-        let Ok(a) = steppers[i].acceleration(0.0, &u, &v, 0) else {
+        let Some(k) = fast::FastNewmark::new(models[i], settings, &steppers[i], &begin.0 .0) else {
             continue;
         };
-        let Some(k) = fast::FastNewmark::new(models[i], settings, &steppers[i], &u) else {
-            continue;
-        };
-        starts[i] = Some(((u, v, a), models[i].mesh_state(0.0, &u, &v, None).contact));
+        starts[i] = Some(begin);
         let fits = |g: &Vec<usize>| {
             g.len() < 4
                 && kernels[g[0]]
