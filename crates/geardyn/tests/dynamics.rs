@@ -518,15 +518,20 @@ fn runs_are_bit_identical() {
     }
 }
 
-#[test]
-fn a_runaway_stops_with_time_step_and_state() {
+/// Simulation 1 with a 5 mm transmission error, which runs away.
+fn runaway_system() -> SystemParams {
     let mut p = paper_system(1, MeshLaw::Exact);
     p.ste = StaticTransmissionError::Harmonic {
         mesh_frequency: 13194.7,
         amplitudes: vec![5e-3],
         phases: vec![0.0],
     };
-    let m = model(p);
+    p
+}
+
+#[test]
+fn a_runaway_stops_with_time_step_and_state() {
+    let m = model(runaway_system());
     let s = Settings {
         dt: 1e-7,
         duration: 1e-2,
@@ -836,15 +841,9 @@ fn a_lane_that_runs_away_stops_alone() {
     // A batch of four in which the second model runs away (a 5 mm transmission
     // error): its error is its single run's, and the other three go on to the
     // end with their single runs' records and statistics.
-    let mut wild = paper_system(1, MeshLaw::Exact);
-    wild.ste = StaticTransmissionError::Harmonic {
-        mesh_frequency: 13194.7,
-        amplitudes: vec![5e-3],
-        phases: vec![0.0],
-    };
     let models = [
         model(paper_system(1, MeshLaw::Exact)),
-        model(wild),
+        model(runaway_system()),
         model(paper_system(5, MeshLaw::Exact)),
         model(paper_system(2, MeshLaw::Exact)),
     ];
