@@ -209,34 +209,34 @@ impl LocalGeometry {
 }
 
 /// The first M polynomials of [`LocalGeometry`] with coefficients `c` at
-/// (dx, dy), lane by lane (the others zero): Horner in dx for each power of dy,
-/// then Horner in dy (written out for degree 3, so that each line is one
-/// vector operation per four quantities).
+/// (dx, dy), lane by lane (the others zero): for each quantity, Horner in dx
+/// for each power of dy, then Horner in dy (written out for degree 3). One
+/// quantity at a time keeps the partial sums in registers (eight quantities
+/// side by side would not fit in sixteen).
 #[inline(always)]
 fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
     c: &[[[L; NQ]; NODES]; NODES],
     dx: L,
     dy: L,
 ) -> [L; NQ] {
-    #[inline(always)]
-    fn fma<L: Lane, A: MulAdd, const M: usize>(a: &[L; NQ], b: L, c: &[L; NQ]) -> [L; NQ] {
-        let mut r = [L::splat(0.0); NQ];
-        for q in 0..M {
-            r[q] = L::fma::<A>(a[q], b, c[q]);
-        }
-        r
-    }
     const _: () = assert!(GEO_DEGREE == 3);
-    let a0 = fma::<L, A, M>(
-        &fma::<L, A, M>(&fma::<L, A, M>(&c[0][3], dx, &c[0][2]), dx, &c[0][1]),
-        dx,
-        &c[0][0],
-    );
-    let a1 = fma::<L, A, M>(&fma::<L, A, M>(&c[1][2], dx, &c[1][1]), dx, &c[1][0]);
-    let a2 = fma::<L, A, M>(&c[2][1], dx, &c[2][0]);
-    let p = fma::<L, A, M>(&c[3][0], dy, &a2);
-    let p = fma::<L, A, M>(&p, dy, &a1);
-    fma::<L, A, M>(&p, dy, &a0)
+    // (A function, not a closure: a closure is compiled without the loop's
+    // target features.)
+    #[inline(always)]
+    fn f<L: Lane, A: MulAdd>(a: L, b: L, c: L) -> L {
+        L::fma::<A>(a, b, c)
+    }
+    let f = f::<L, A>;
+    let mut r = [L::splat(0.0); NQ];
+    for (q, rq) in r.iter_mut().enumerate().take(M) {
+        let a0 = f(f(f(c[0][3][q], dx, c[0][2][q]), dx, c[0][1][q]), dx, c[0][0][q]);
+        let a1 = f(f(c[1][2][q], dx, c[1][1][q]), dx, c[1][0][q]);
+        let a2 = f(c[2][1][q], dx, c[2][0][q]);
+        let p = f(c[3][0][q], dy, a2);
+        let p = f(p, dy, a1);
+        *rq = f(p, dy, a0);
+    }
+    r
 }
 
 /// The constants of the centre-distance geometry.
@@ -1127,9 +1127,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // The coast flanks: q + b_t >= h + 2 b_t,lo (a NaN also hands the step over).
         let coast = L::fma::<A>(L::splat(2.0), p.bt_lo, h);
         ok = ok.and(coast.is_nan().or(coast.lt(L::splat(BACK_MARGIN))).not());
-        let g = [sp, cp, rb0, -sp, -cp, rb1];
-        let (x0, ag) = self.linear_part::<A>(u1, v1, a1, &g, m);
-        let p = &self.p;
         let drive = h.gt(zero);
         let sigma = if self.other_stiffness {
             L::fma::<A>(ex, L::splat(2.0) + ex, ey * ey)
@@ -1155,6 +1152,11 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 k
             }
         };
+        // The linear part after the branches of the lookup: its twelve
+        // results would not stay in registers across them.
+        let g = [sp, cp, rb0, -sp, -cp, rb1];
+        let (x0, ag) = self.linear_part::<A>(u1, v1, a1, &g, m);
+        let p = &self.p;
         let c = p.damping_factor * k.max(zero).sqrt();
         let w = L::fma::<A>(L::splat(self.ck), k, L::splat(self.cg) * c);
         let hd = L::fma::<A>(
