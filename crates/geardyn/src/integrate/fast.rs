@@ -843,13 +843,39 @@ impl<L: Lane> Rotors<L> {
     }
 }
 
-/// One Newton iteration's outcome, lane by lane: the correction of a, whether
-/// the drive flanks are in contact, h, and whether the kernel can take the step.
+/// One Newton iteration's outcome, lane by lane: lambda of the correction
+/// x = P - lambda A^-1 g of a (P and A^-1 g are in [`Scratch`]), whether the
+/// drive flanks are in contact, h, and whether the kernel can take the step.
 struct Iteration<L: Lane> {
-    x: [L; NDOF],
+    lambda: L,
     drive: L::M,
     h: L,
     ok: L::M,
+}
+
+/// What one Newton iteration leaves in memory for the update: the linear part
+/// P and A^-1 g (see [`Engine::newton`]).
+#[derive(Clone, Copy)]
+struct Scratch<L: Lane> {
+    p: [L; NDOF],
+    ag: [L; NDOF],
+}
+
+/// Tells the compiler that the memory of `x` may have changed: what was stored
+/// there is read back from memory afterwards instead of being kept in a
+/// register. Sixteen vector registers do not hold a step's arrays, and the
+/// compiler's own spills of them cost more loads and stores than reading them
+/// back where they are used (a batch step on this code's first machine, a Zen 1
+/// core, is bound by its loads and stores).
+#[inline(always)]
+fn reload<T>(x: &mut T) {
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    // SAFETY: an empty assembly block: it reads, writes and jumps nowhere.
+    unsafe {
+        std::arch::asm!("/* {0} */", in(reg) x as *mut T, options(nostack, preserves_flags))
+    };
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    std::hint::black_box(x);
 }
 
 /// One step's outcome, lane by lane: contact, h, iterations and whether the
@@ -975,8 +1001,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     /// Solves the arrow-shaped block system A x = b (unbalance couplings), with
     /// (sin, cos) of each gear's angle and the inverse Schur complements.
     #[inline(always)]
-    fn arrow(&self, trig: &[(L, L); 2], schur_inv: &[L; 2], b: &[L; NDOF]) -> [L; NDOF] {
-        let mut x = *b;
+    fn arrow(&self, trig: &[(L, L); 2], schur_inv: &[L; 2], b: &[L; NDOF], x: &mut [L; NDOF]) {
         for i in 0..2 {
             let o = 3 * i;
             let (s, c) = trig[i];
@@ -987,7 +1012,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             x[o + 1] = (b[o + 1] - qq * z) * iy;
             x[o + 2] = z;
         }
-        x
     }
 
     /// The linear part P = A^-1 (fext - M a1 - C v1 - K u1 + unbalance terms)
@@ -1001,7 +1025,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         a1: &[L; NDOF],
         g: &[L; NDOF],
         m: u64,
-    ) -> ([L; NDOF], [L; NDOF]) {
+        out: &mut Scratch<L>,
+    ) {
         let p = &self.p;
         let mut b = *g;
         for i in 0..NDOF {
@@ -1015,13 +1040,11 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         if !self.unbalance {
             // What the arrow solve gives with me = 0, bit for bit: the unbalance
             // terms add exact zeros and the Schur complement is the diagonal.
-            let mut x = b;
-            let mut ag = *g;
             for i in 0..NDOF {
-                x[i] = b[i] * p.dinv[i];
-                ag[i] = g[i] * p.dinv[i];
+                out.p[i] = b[i] * p.dinv[i];
+                out.ag[i] = g[i] * p.dinv[i];
             }
-            return (x, ag);
+            return;
         }
         let zero = L::splat(0.0);
         let mut trig = [(zero, zero); 2];
@@ -1054,16 +1077,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 L::splat(1.0) / schur
             };
         }
-        (
-            self.arrow(&trig, &schur_inv, &b),
-            self.arrow(&trig, &schur_inv, g),
-        )
+        self.arrow(&trig, &schur_inv, &b, &mut out.p);
+        self.arrow(&trig, &schur_inv, g, &mut out.ag);
     }
 
     /// One Newton iteration at the iterate (u1, v1, a1) of step index m (t = m dt)
     /// for the lanes in `active`: the correction x of a1 (Sherman-Morrison on the
     /// tangent A + w g gh^T, w = beta dt^2 k_m + gamma dt c_m, in the form
-    /// x = P - lambda A^-1 g with lambda = (F + w gh.P) / (1 + w gh.A^-1 g)),
+    /// x = P - lambda A^-1 g with lambda = (F + w gh.P) / (1 + w gh.A^-1 g);
+    /// P and A^-1 g are left in `scratch`),
     /// whether the drive flanks are in contact, h, and whether the kernel can take
     /// the step (not at coast-side contact or outside the geometry's range).
     #[inline(always)]
@@ -1074,6 +1096,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         a1: &[L; NDOF],
         m: u64,
         active: L::M,
+        scratch: &mut Scratch<L>,
     ) -> Iteration<L> {
         let t = m as f64 * self.dt;
         let tl = L::splat(t);
@@ -1155,7 +1178,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // The linear part after the branches of the lookup: its twelve
         // results would not stay in registers across them.
         let g = [sp, cp, rb0, -sp, -cp, rb1];
-        let (x0, ag) = self.linear_part::<A>(u1, v1, a1, &g, m);
+        self.linear_part::<A>(u1, v1, a1, &g, m, scratch);
         let p = &self.p;
         let c = p.damping_factor * k.max(zero).sqrt();
         let w = L::fma::<A>(L::splat(self.ck), k, L::splat(self.cg) * c);
@@ -1184,100 +1207,100 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 L::fma::<A>(ghy, x[1] - x[4], L::fma::<A>(rb0, x[2], rb1 * x[5])),
             )
         }
-        let ghp = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &x0);
-        let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &ag);
+        if L::N > 1 {
+            reload(scratch);
+        }
+        let ghp = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.p);
+        let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.ag);
         let lambda = L::fma::<A>(w, ghp, force) / L::fma::<A>(w, gy, L::splat(1.0));
-        let lambda = L::select(drive, lambda, zero);
-        let mut x = x0;
-        for i in 0..NDOF {
-            x[i] = L::fma::<A>(-lambda, ag[i], x0[i]);
+        if L::N > 1 {
+            // The update reads P and A^-1 g again rather than keep them.
+            reload(scratch);
         }
         Iteration {
-            x,
+            lambda: L::select(drive, lambda, zero),
             drive,
             h: L::select(drive, h, zero),
             ok,
         }
     }
 
-    /// One step from (u, v, a) at step index m: Newton from the predictor
+    /// One step from the state (u, v, a) in `start` at step index m to the
+    /// state in `new`: Newton from the predictor
     /// (u + dt v + dt^2 a / 2, v + dt a, a) until the correction is below the
-    /// tolerance, lane by lane.
+    /// tolerance, lane by lane. (Two buffers: the start of a step stays where
+    /// it is for a lane that the reference stepper must take.)
     #[inline(always)]
     fn step<A: MulAdd>(
         &mut self,
-        u: &mut [L; NDOF],
-        v: &mut [L; NDOF],
-        a: &mut [L; NDOF],
-        old: &mut [[L; NDOF]; 3],
+        start: &[[L; NDOF]; 3],
+        new: &mut [[L; NDOF]; 3],
+        scratch: &mut Scratch<L>,
         m: u64,
     ) -> StepOut<L> {
         let (dt, hdt2) = (L::splat(self.dt), L::splat(self.half_dt2));
         let (ck, cg) = (L::splat(self.ck), L::splat(self.cg));
         let one = L::splat(1.0);
-        let mut u1 = *u;
-        let mut v1 = *v;
+        let [u, v, a] = start;
+        let [u1, v1, a1] = new;
         for i in 0..NDOF {
             u1[i] = L::fma::<A>(hdt2, a[i], L::fma::<A>(dt, v[i], u[i]));
             v1[i] = L::fma::<A>(dt, a[i], v[i]);
         }
-        let mut a1 = *a;
+        if L::N > 1 {
+            reload(u1);
+            reload(v1);
+        }
         let mut active = L::M::yes();
         let mut done = L::M::no();
-        let mut drive = L::M::no();
-        let mut h = L::splat(0.0);
         let mut iters = [0u32; 4];
-        let mut n = 0u32;
+        // The first iteration: a1 = a, every lane iterates (no selection).
+        let it = self.newton::<A>(u1, v1, a, m, active, scratch);
+        // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
+        let mut converged = L::M::yes();
+        let mut finite = L::M::yes();
+        for i in 0..NDOF {
+            let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
+            converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
+            finite = finite.and(x.is_finite());
+            u1[i] = L::fma::<A>(ck, x, u1[i]);
+            v1[i] = L::fma::<A>(cg, x, v1[i]);
+            a1[i] = a[i] + x;
+        }
+        let mut drive = it.drive;
+        let mut h = it.h;
+        let mut n = 1u32;
+        let mut ok = it.ok;
         loop {
-            n += 1;
-            let it = self.newton::<A>(&u1, &v1, &a1, m, active);
-            let x = it.x;
-            // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
-            let mut converged = L::M::yes();
-            let mut finite = L::M::yes();
-            if n == 1 {
-                // Every lane iterates the first time: no selection.
+            if n > 1 {
+                let it = self.newton::<A>(u1, v1, a1, m, active, scratch);
+                converged = L::M::yes();
+                finite = L::M::yes();
                 for i in 0..NDOF {
-                    converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
-                    finite = finite.and(x[i].is_finite());
-                    u1[i] = L::fma::<A>(ck, x[i], u1[i]);
-                    v1[i] = L::fma::<A>(cg, x[i], v1[i]);
-                    a1[i] = a1[i] + x[i];
-                }
-                drive = it.drive;
-                h = it.h;
-                iters = [1; 4];
-            } else {
-                for i in 0..NDOF {
-                    converged = converged.and((x[i] * self.p.x_weights[i]).abs().le(one));
-                    finite = finite.and(x[i].is_finite());
-                    u1[i] = L::select(active, L::fma::<A>(ck, x[i], u1[i]), u1[i]);
-                    v1[i] = L::select(active, L::fma::<A>(cg, x[i], v1[i]), v1[i]);
-                    a1[i] = L::select(active, a1[i] + x[i], a1[i]);
+                    let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
+                    converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
+                    finite = finite.and(x.is_finite());
+                    u1[i] = L::select(active, L::fma::<A>(ck, x, u1[i]), u1[i]);
+                    v1[i] = L::select(active, L::fma::<A>(cg, x, v1[i]), v1[i]);
+                    a1[i] = L::select(active, a1[i] + x, a1[i]);
                 }
                 drive = active.pick(it.drive, drive);
                 h = L::select(active, it.h, h);
-                for (l, k) in iters.iter_mut().enumerate().take(L::N) {
-                    if active.test(l) {
-                        *k = n;
-                    }
+                ok = it.ok;
+            }
+            for (l, k) in iters.iter_mut().enumerate().take(L::N) {
+                if active.test(l) {
+                    *k = n;
                 }
             }
-            let go_on = it.ok.and(converged.not());
-            done = done.or(active.and(it.ok).and(converged));
+            let go_on = ok.and(converged.not());
+            done = done.or(active.and(ok).and(converged));
             active = active.and(go_on).and(finite).and(if n >= self.max_iter {
                 L::M::no()
             } else {
                 L::M::yes()
             });
             if !active.any() {
-                if !done.all() {
-                    // Some lane goes to the reference stepper: keep its start.
-                    *old = [*u, *v, *a];
-                }
-                *u = u1;
-                *v = v1;
-                *a = a1;
                 return StepOut {
                     drive,
                     h,
@@ -1285,6 +1308,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     ok: done,
                 };
             }
+            n += 1;
         }
     }
 
@@ -1324,17 +1348,22 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         n_steps: u64,
     ) {
         let zero = L::splat(0.0);
-        let mut u = [zero; NDOF];
-        let mut v = [zero; NDOF];
-        let mut a = [zero; NDOF];
-        let mut old = [[zero; NDOF]; 3];
+        // The latest state and a spare buffer: a step writes the spare, and the
+        // two swap (the spare then holds the step's start).
+        let mut buf0 = [[zero; NDOF]; 3];
+        let mut buf1 = [[zero; NDOF]; 3];
         for (l, s) in states.iter().enumerate() {
             for i in 0..NDOF {
-                u[i].put(l, s.0[i]);
-                v[i].put(l, s.1[i]);
-                a[i].put(l, s.2[i]);
+                buf0[0][i].put(l, s.0[i]);
+                buf0[1][i].put(l, s.1[i]);
+                buf0[2][i].put(l, s.2[i]);
             }
         }
+        let (mut state, mut spare) = (&mut buf0, &mut buf1);
+        let mut scratch = Scratch {
+            p: [zero; NDOF],
+            ag: [zero; NDOF],
+        };
         let lane_of = |x: &[L; NDOF], l: usize| -> Vec6 { std::array::from_fn(|i| x[i].get(l)) };
         let dt = self.dt;
         let lim = L::splat(settings.runaway_limit);
@@ -1357,7 +1386,9 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut any_back = io.iter().any(|o| o.last == Contact::Back);
         for n in 0..n_steps {
             let m = n + 1;
-            let out = self.step::<A>(&mut u, &mut v, &mut a, &mut old, m);
+            let out = self.step::<A>(state, spare, &mut scratch, m);
+            std::mem::swap(&mut state, &mut spare);
+            let [u, v, a] = &mut *state;
             let mut h = out.h;
             let mut drive = out.drive;
             let mut now = [Contact::Separated; 4];
@@ -1373,7 +1404,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     }
                 }
             } else {
-                let [u0, v0, a0] = old;
+                let [u0, v0, a0] = &*spare;
                 for l in 0..L::N {
                     if out.ok.test(l) {
                         fast_steps[l] += 1;
@@ -1425,7 +1456,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                             ),
                             time: m as f64 * dt,
                             step: m,
-                            state: lane_of(&u, l),
+                            state: lane_of(u, l),
                         });
                         o.live = false;
                         died = true;
@@ -1458,7 +1489,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                         continue;
                     }
                     o.stats.steps = m;
-                    let (ul, vl) = (lane_of(&u, l), lane_of(&v, l));
+                    let (ul, vl) = (lane_of(u, l), lane_of(v, l));
                     let model = self.lanes[l].model;
                     if let Err(e) =
                         super::record(model, m as f64 * dt, &ul, &vl, &mut o.stats, o.sink)
@@ -1486,7 +1517,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     if !io[l].live && !io[l].parked {
                         io[l].parked = true;
                         self.park(l, src);
-                        for x in [&mut u, &mut v, &mut a] {
+                        for x in [&mut *u, &mut *v, &mut *a] {
                             for xi in x.iter_mut() {
                                 let val = xi.get(src);
                                 xi.put(l, val);
@@ -1506,7 +1537,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 max_iters[l]
             };
             o.stats.max_newton_iterations = o.stats.max_newton_iterations.max(most);
-            states[l] = (lane_of(&u, l), lane_of(&v, l), lane_of(&a, l));
+            let [u, v, a] = &*state;
+            states[l] = (lane_of(u, l), lane_of(v, l), lane_of(a, l));
         }
     }
 }
