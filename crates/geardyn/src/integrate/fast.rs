@@ -229,7 +229,11 @@ fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
     let f = f::<L, A>;
     let mut r = [L::splat(0.0); NQ];
     for (q, rq) in r.iter_mut().enumerate().take(M) {
-        let a0 = f(f(f(c[0][3][q], dx, c[0][2][q]), dx, c[0][1][q]), dx, c[0][0][q]);
+        let a0 = f(
+            f(f(c[0][3][q], dx, c[0][2][q]), dx, c[0][1][q]),
+            dx,
+            c[0][0][q],
+        );
         let a1 = f(f(c[1][2][q], dx, c[1][1][q]), dx, c[1][0][q]);
         let a2 = f(c[2][1][q], dx, c[2][0][q]);
         let p = f(c[3][0][q], dy, a2);
@@ -1414,7 +1418,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                     }
                     let t0 = n as f64 * dt;
                     let t1 = m as f64 * dt;
-                    let (ul, vl, al) = (lane_of(&u0, l), lane_of(&v0, l), lane_of(&a0, l));
+                    let (ul, vl, al) = (lane_of(u0, l), lane_of(v0, l), lane_of(a0, l));
                     match io[l].stepper.step(t0, t1 - t0, &ul, &vl, &al, m) {
                         Ok(r) => {
                             iterations[l] += r.iters as u64;
