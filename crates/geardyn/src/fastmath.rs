@@ -128,12 +128,17 @@ pub fn sin_cos_by<A: MulAdd>(d: f64) -> (f64, f64) {
     }
 }
 
-/// [`sin_cos_by`] with a shorter series for |d| < 1e-4 (the rotation
-/// deviations of the shafts): d - d^3/6 + d^5/120 and 1 - d^2/2 + d^4/24, the
-/// first omitted terms below 2e-28 and 2e-27 of the result.
+/// Largest argument for the short series of [`sin_cos_small_by`].
+pub const SHORT: f64 = 1e-3;
+
+/// [`sin_cos_by`] with a shorter series for |d| < [`SHORT`] (the rotation
+/// deviations of the shafts, about 1.5e-4 rad for the paper's pinion):
+/// d - d^3/6 + d^5/120 and 1 - d^2/2 + d^4/24, the first omitted terms
+/// (d^7/5040 and d^6/720) below 2e-22 and 1.4e-21 of the result, within the
+/// module's bound of 4e-20.
 #[inline(always)]
 pub fn sin_cos_small_by<A: MulAdd>(d: f64) -> (f64, f64) {
-    if d.abs() < 1e-4 {
+    if d.abs() < SHORT {
         let d2 = d * d;
         let s = A::mul_add(-d2, 1.0 / 120.0, 1.0 / 6.0);
         let s = A::mul_add(-d2, s, 1.0);

@@ -959,12 +959,12 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     }
 
     /// (sin d, cos d) as [`fastmath::sin_cos_small_by`], lane by lane: its
-    /// short series below 1e-4, its long one below [`fastmath::SMALL`], both
+    /// short series below [`fastmath::SHORT`], its long one below [`fastmath::SMALL`], both
     /// in vector operations where every lane is below SMALL.
     #[inline(always)]
     fn sin_cos_small<A: MulAdd>(d: L) -> (L, L) {
         let ad = d.abs();
-        let tiny = ad.lt(L::splat(1e-4));
+        let tiny = ad.lt(L::splat(fastmath::SHORT));
         let d2 = d * d;
         let one = L::splat(1.0);
         #[inline(always)]
@@ -1002,25 +1002,22 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         (s, c)
     }
 
-    /// Solves the arrow-shaped block system A x = b (unbalance couplings), with
-    /// (sin, cos) of each gear's angle and the inverse Schur complements.
+    /// Solves gear `i`'s arrow-shaped block of A x = b (unbalance couplings)
+    /// for its three unknowns, with (sin, cos) of the gear's angle and the
+    /// inverse Schur complement.
     #[inline(always)]
-    fn arrow(&self, trig: &[(L, L); 2], schur_inv: &[L; 2], b: &[L; NDOF], x: &mut [L; NDOF]) {
-        for i in 0..2 {
-            let o = 3 * i;
-            let (s, c) = trig[i];
-            let (pp, qq) = (-self.p.me[i] * s, self.p.me[i] * c);
-            let (ix, iy) = (self.p.dinv[o], self.p.dinv[o + 1]);
-            let z = (b[o + 2] - pp * b[o] * ix - qq * b[o + 1] * iy) * schur_inv[i];
-            x[o] = (b[o] - pp * z) * ix;
-            x[o + 1] = (b[o + 1] - qq * z) * iy;
-            x[o + 2] = z;
-        }
+    fn arrow(&self, i: usize, (s, c): (L, L), schur_inv: L, b: [L; 3]) -> [L; 3] {
+        let o = 3 * i;
+        let (pp, qq) = (-self.p.me[i] * s, self.p.me[i] * c);
+        let (ix, iy) = (self.p.dinv[o], self.p.dinv[o + 1]);
+        let z = (b[2] - pp * b[0] * ix - qq * b[1] * iy) * schur_inv;
+        [(b[0] - pp * z) * ix, (b[1] - qq * z) * iy, z]
     }
 
     /// The linear part P = A^-1 (fext - M a1 - C v1 - K u1 + unbalance terms)
     /// of the Newton correction and A^-1 g, with A the tangent without the
-    /// mesh (diagonal, or arrow-shaped with unbalance).
+    /// mesh (diagonal, or arrow-shaped with unbalance), into `out`; gear by
+    /// gear, so that each gear's terms are used where they are computed.
     #[inline(always)]
     fn linear_part<A: MulAdd>(
         &mut self,
@@ -1031,58 +1028,77 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         m: u64,
         out: &mut Scratch<L>,
     ) {
+        let rotors = if self.unbalance {
+            Some(self.rotors.at(m))
+        } else {
+            None
+        };
+        self.gear_part::<A, 0>(u1, v1, a1, g, rotors, out);
+        self.gear_part::<A, 1>(u1, v1, a1, g, rotors, out);
+    }
+
+    /// Gear I's three entries of [`Engine::linear_part`], with (sin, cos) of
+    /// Omega t + phase of each gear where there is unbalance.
+    #[inline(always)]
+    fn gear_part<A: MulAdd, const I: usize>(
+        &self,
+        u1: &[L; NDOF],
+        v1: &[L; NDOF],
+        a1: &[L; NDOF],
+        g: &[L; NDOF],
+        rotors: Option<([L; 2], [L; 2])>,
+        out: &mut Scratch<L>,
+    ) {
         let p = &self.p;
-        let mut b = *g;
-        for i in 0..NDOF {
+        let o = 3 * I;
+        let mut b = [L::splat(0.0); 3];
+        for j in 0..3 {
+            let k = o + j;
             let r = L::fma::<A>(
-                p.mass[i],
-                a1[i],
-                L::fma::<A>(p.cs[i], v1[i], p.ks[i] * u1[i]),
+                p.mass[k],
+                a1[k],
+                L::fma::<A>(p.cs[k], v1[k], p.ks[k] * u1[k]),
             );
-            b[i] = p.fext[i] - r;
+            b[j] = p.fext[k] - r;
         }
-        if !self.unbalance {
-            // What the arrow solve gives with me = 0, bit for bit: the unbalance
-            // terms add exact zeros and the Schur complement is the diagonal.
-            for i in 0..NDOF {
-                out.p[i] = b[i] * p.dinv[i];
-                out.ag[i] = g[i] * p.dinv[i];
+        let Some((rs, rc)) = rotors else {
+            // What the arrow solve gives with me = 0, bit for bit: the
+            // unbalance terms add exact zeros and the Schur complement is the
+            // diagonal.
+            for j in 0..3 {
+                out.p[o + j] = b[j] * p.dinv[o + j];
+                out.ag[o + j] = g[o + j] * p.dinv[o + j];
             }
             return;
+        };
+        let (sn, cn) = (rs[I], rc[I]);
+        let me = p.me[I];
+        let (sf, cf) = Self::sin_cos_small::<A>(u1[o + 2]);
+        let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
+        let w = p.speeds[I] + v1[o + 2];
+        let w2 = w * w;
+        b[0] = b[0] + me * (a1[o + 2] * s + w2 * c);
+        b[1] = b[1] - me * (a1[o + 2] * c - w2 * s);
+        b[2] =
+            b[2] - (me * (a1[o + 1] * c - a1[o] * s) + me * (p.gravity[0] * s - p.gravity[1] * c));
+        let schur_inv = if self.schur_is_const[I] {
+            // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
+            p.schur_const[I]
+        } else {
+            let (pp, qq) = (-me * s, me * c);
+            let ck = L::splat(self.ck);
+            let cg = L::splat(self.cg);
+            let schur = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2]
+                - pp * pp * p.dinv[o]
+                - qq * qq * p.dinv[o + 1];
+            L::splat(1.0) / schur
+        };
+        let x = self.arrow(I, (s, c), schur_inv, b);
+        let y = self.arrow(I, (s, c), schur_inv, [g[o], g[o + 1], g[o + 2]]);
+        for j in 0..3 {
+            out.p[o + j] = x[j];
+            out.ag[o + j] = y[j];
         }
-        let zero = L::splat(0.0);
-        let mut trig = [(zero, zero); 2];
-        let mut schur_inv = [zero; 2];
-        let (rs, rc) = self.rotors.at(m);
-        for i in 0..2 {
-            let o = 3 * i;
-            let (sn, cn) = (rs[i], rc[i]);
-            let p = &self.p;
-            let me = p.me[i];
-            let (sf, cf) = Self::sin_cos_small::<A>(u1[o + 2]);
-            let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
-            trig[i] = (s, c);
-            let w = p.speeds[i] + v1[o + 2];
-            let w2 = w * w;
-            b[o] = b[o] + me * (a1[o + 2] * s + w2 * c);
-            b[o + 1] = b[o + 1] - me * (a1[o + 2] * c - w2 * s);
-            b[o + 2] = b[o + 2]
-                - (me * (a1[o + 1] * c - a1[o] * s) + me * (p.gravity[0] * s - p.gravity[1] * c));
-            schur_inv[i] = if self.schur_is_const[i] {
-                // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
-                p.schur_const[i]
-            } else {
-                let (pp, qq) = (-me * s, me * c);
-                let ck = L::splat(self.ck);
-                let cg = L::splat(self.cg);
-                let schur = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2]
-                    - pp * pp * p.dinv[o]
-                    - qq * qq * p.dinv[o + 1];
-                L::splat(1.0) / schur
-            };
-        }
-        self.arrow(&trig, &schur_inv, &b, &mut out.p);
-        self.arrow(&trig, &schur_inv, g, &mut out.ag);
     }
 
     /// One Newton iteration at the iterate (u1, v1, a1) of step index m (t = m dt)
