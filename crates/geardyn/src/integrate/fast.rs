@@ -1095,10 +1095,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         };
         let x = self.arrow(I, (s, c), schur_inv, b);
         let y = self.arrow(I, (s, c), schur_inv, [g[o], g[o + 1], g[o + 2]]);
-        for j in 0..3 {
-            out.p[o + j] = x[j];
-            out.ag[o + j] = y[j];
-        }
+        out.p[o..o + 3].copy_from_slice(&x);
+        out.ag[o..o + 3].copy_from_slice(&y);
     }
 
     /// One Newton iteration at the iterate (u1, v1, a1) of step index m (t = m dt)
