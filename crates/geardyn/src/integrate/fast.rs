@@ -1276,11 +1276,9 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let it = self.newton::<A>(u1, v1, a, m, active, scratch);
         // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
         let mut converged = L::M::yes();
-        let mut finite = L::M::yes();
         for i in 0..NDOF {
             let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
             converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
-            finite = finite.and(x.is_finite());
             u1[i] = L::fma::<A>(ck, x, u1[i]);
             v1[i] = L::fma::<A>(cg, x, v1[i]);
             a1[i] = a[i] + x;
@@ -1289,15 +1287,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut h = it.h;
         let mut n = 1u32;
         let mut ok = it.ok;
+        let mut lambda = it.lambda;
         loop {
             if n > 1 {
                 let it = self.newton::<A>(u1, v1, a1, m, active, scratch);
+                lambda = it.lambda;
                 converged = L::M::yes();
-                finite = L::M::yes();
                 for i in 0..NDOF {
                     let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
                     converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
-                    finite = finite.and(x.is_finite());
                     u1[i] = L::select(active, L::fma::<A>(ck, x, u1[i]), u1[i]);
                     v1[i] = L::select(active, L::fma::<A>(cg, x, v1[i]), v1[i]);
                     a1[i] = L::select(active, a1[i] + x, a1[i]);
@@ -1309,6 +1307,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             for (l, k) in iters.iter_mut().enumerate().take(L::N) {
                 if active.test(l) {
                     *k = n;
+                }
+            }
+            // Whether the correction was finite, only where some lane did not
+            // converge (a lane that did had a finite one).
+            let mut finite = L::M::yes();
+            if !converged.all() {
+                for i in 0..NDOF {
+                    let x = L::fma::<A>(-lambda, scratch.ag[i], scratch.p[i]);
+                    finite = finite.and(x.is_finite());
                 }
             }
             let go_on = ok.and(converged.not());
