@@ -1265,10 +1265,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             u1[i] = L::fma::<A>(hdt2, a[i], L::fma::<A>(dt, v[i], u[i]));
             v1[i] = L::fma::<A>(dt, a[i], v[i]);
         }
-        if L::N > 1 {
-            reload(u1);
-            reload(v1);
-        }
         let mut active = L::M::yes();
         let mut done = L::M::no();
         let mut iters = [0u32; 4];
