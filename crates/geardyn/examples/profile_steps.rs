@@ -1,7 +1,8 @@
 //! Runs 20,000 Newmark steps of the paper's simulation 1 (dt = 1e-9, exact form)
 //! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps [paper|exact] [SIM]`
 //! (simulation 1 unless SIM is given); with a third argument `batch`, four copies
-//! of it as one batch.
+//! of it as one batch. The environment variable GEARDYN_PROFILE_DT sets the step
+//! (s) instead of 1e-9.
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -16,10 +17,15 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(1);
     let m = GearPairModel::new(paper_system(sim, law)).unwrap();
+    // GEARDYN_PROFILE_DT: the step (s), 1e-9 unless given.
+    let dt = std::env::var("GEARDYN_PROFILE_DT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1e-9);
     let u = static_equilibrium(&m).unwrap();
     let s = Settings {
-        dt: 1e-9,
-        duration: 20_000e-9,
+        dt,
+        duration: 20_000.0 * dt,
         record_every: 0,
         ..Default::default()
     };
