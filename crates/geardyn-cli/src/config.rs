@@ -516,7 +516,7 @@ impl Loaded {
                     return Err(bad("terms", "no term selected: the stiffness would be infinite (allowed: any of hertz, bending, shear, axial, fillet)"));
                 }
                 let direct = PairStiffness::new(pair, terms);
-                let tables = PemTables::build(&direct, s.table_nodes);
+                let tables = PemTables::build_shared(&direct, s.table_nodes);
                 (
                     MeshStiffness::new(mesh, StiffnessShape::PotentialEnergy(Box::new(tables))),
                     Some(direct),

@@ -84,7 +84,7 @@ pub fn paper_stiffness(pair: &crate::geometry::GearPair) -> crate::stiffness::Me
         ..StiffnessTerms::ALL
     };
     let direct = PairStiffness::new(pair, terms);
-    let tables = PemTables::build(&direct, DEFAULT_TABLE_NODES);
+    let tables = PemTables::build_shared(&direct, DEFAULT_TABLE_NODES);
     MeshStiffness::new(
         direct.mesh,
         StiffnessShape::PotentialEnergy(Box::new(tables)),

@@ -268,6 +268,57 @@ fn tables_match_the_direct_computation() {
 }
 
 #[test]
+fn shared_tables_are_the_built_ones() {
+    // build_shared must give what build gives, for each distinct input, also
+    // when it hands out a remembered copy; the coefficients are compared bit
+    // for bit.
+    let p = paper();
+    let bits = |t: &PemTables| {
+        let (a, b, h) = t.parts();
+        let (a, b) = (a.raw().2, b.raw().2);
+        let mut v: Vec<u64> = a.iter().chain(b).flatten().map(|x| x.to_bits()).collect();
+        v.push(h.to_bits());
+        v
+    };
+    let without_fillet = StiffnessTerms {
+        fillet: false,
+        ..StiffnessTerms::ALL
+    };
+    for (terms, nodes) in [
+        (StiffnessTerms::ALL, 257),
+        (without_fillet, 257),
+        (StiffnessTerms::ALL, 129),
+    ] {
+        let direct = PairStiffness::new(&p, terms);
+        let built = bits(&PemTables::build(&direct, nodes));
+        for _ in 0..2 {
+            assert_eq!(bits(&PemTables::build_shared(&direct, nodes)), built);
+        }
+    }
+    // The fillet term changes the tables: the key tells the inputs apart.
+    let a = bits(&PemTables::build_shared(
+        &PairStiffness::new(&p, StiffnessTerms::ALL),
+        257,
+    ));
+    let b = bits(&PemTables::build_shared(
+        &PairStiffness::new(&p, without_fillet),
+        257,
+    ));
+    assert_ne!(a, b);
+    // From several threads at once: the same tables in every thread.
+    let direct = PairStiffness::new(&p, StiffnessTerms::ALL);
+    let want = bits(&PemTables::build(&direct, 65));
+    std::thread::scope(|s| {
+        let hs: Vec<_> = (0..4)
+            .map(|_| s.spawn(|| bits(&PemTables::build_shared(&direct, 65))))
+            .collect();
+        for h in hs {
+            assert_eq!(h.join().unwrap(), want);
+        }
+    });
+}
+
+#[test]
 fn simple_models_and_scaling() {
     let p = paper();
     let mesh = MeshGeometry::of_pair(&p);

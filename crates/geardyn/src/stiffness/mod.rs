@@ -251,6 +251,10 @@ impl PairStiffness {
 /// Default number of nodes of the compliance tables.
 pub const DEFAULT_TABLE_NODES: usize = 1025;
 
+/// How many distinct tables [`PemTables::build_shared`] keeps (about 66 kB each
+/// at [`DEFAULT_TABLE_NODES`]).
+pub const SHARED_TABLES: usize = 32;
+
 /// Tabulated potential-energy stiffness: each tooth's compliance tabulated over its
 /// whole involute, so that any centre distance is covered exactly without a 2-D table.
 #[derive(Debug, Clone)]
@@ -278,6 +282,46 @@ impl PemTables {
             gear: tab(&direct.gear),
             hertz_compliance: if terms.hertz { 1.0 / direct.hertz } else { 0.0 },
         }
+    }
+
+    /// [`PemTables::build`], remembered for the process: a later call with an
+    /// equal `direct` (every field: gears, beams, quadrature, terms) and the same
+    /// `nodes` returns a copy of the tables built the first time, bit for bit
+    /// what `build` gives, instead of building them again (about 28 ms for the
+    /// paper's pair). Designs of experiments, sweeps and the paper's eight cases
+    /// mostly vary what is not the gears. Calls for the same tables from several
+    /// threads build them once; different tables build in parallel. The most
+    /// recent [`SHARED_TABLES`] distinct tables are kept.
+    pub fn build_shared(direct: &PairStiffness, nodes: usize) -> Self {
+        use std::sync::{Arc, Mutex, OnceLock};
+        type Entry = (String, Arc<OnceLock<PemTables>>);
+        static CACHE: OnceLock<Mutex<Vec<Entry>>> = OnceLock::new();
+        // Debug prints every field, f64s exactly (shortest round-trip form).
+        let key = format!("{nodes} {direct:?}");
+        let entry = {
+            let mut cache = CACHE
+                .get_or_init(Default::default)
+                .lock()
+                .unwrap_or_else(|e| e.into_inner());
+            match cache.iter().position(|(k, _)| *k == key) {
+                Some(i) => {
+                    // Most recent last.
+                    let e = cache.remove(i);
+                    let cell = e.1.clone();
+                    cache.push(e);
+                    cell
+                }
+                None => {
+                    if cache.len() >= SHARED_TABLES {
+                        cache.remove(0);
+                    }
+                    let cell = Arc::new(OnceLock::new());
+                    cache.push((key, cell.clone()));
+                    cell
+                }
+            }
+        };
+        entry.get_or_init(|| Self::build(direct, nodes)).clone()
     }
 
     /// The pinion's and the gear's compliance tables (m/N over their own roll
