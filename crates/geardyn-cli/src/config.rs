@@ -215,7 +215,8 @@ pub struct IntegratorConfig {
     pub duration_s: f64,
     /// Output interval (s), a multiple of dt.
     pub output_interval_s: f64,
-    /// Newton tolerance on the displacement correction (m).
+    /// Newton tolerance on the displacement correction (m; default
+    /// `geardyn::integrate::DEFAULT_NEWTON_TOLERANCE`, 1e-13).
     pub newton_tolerance_m: Option<f64>,
     /// Adaptive steps with event location: local error tolerance (m). Then
     /// `dt_s` is only the largest step and the output interval stays as given.
@@ -864,7 +865,9 @@ impl Loaded {
                 duration: int.duration_s,
                 method,
                 record_every: k.round() as u64,
-                newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
+                newton_tolerance: int
+                    .newton_tolerance_m
+                    .unwrap_or(geardyn::integrate::DEFAULT_NEWTON_TOLERANCE),
                 progress_every: ((steps / 1000.0) as u64).max(1000),
                 kernel: match int.kernel {
                     KernelConfig::Specialised => geardyn::integrate::Kernel::Specialised,
@@ -878,7 +881,9 @@ impl Loaded {
                 duration: int.duration_s,
                 method,
                 record_every: 1,
-                newton_tolerance: int.newton_tolerance_m.unwrap_or(1e-15),
+                newton_tolerance: int
+                    .newton_tolerance_m
+                    .unwrap_or(geardyn::integrate::DEFAULT_NEWTON_TOLERANCE),
                 progress_every: 1000,
                 adaptive: Some(ad),
                 ..Settings::default()

@@ -129,6 +129,15 @@ pub struct Settings {
     pub kernel: Kernel,
 }
 
+/// The default of [`Settings::newton_tolerance`] (m): ten times below the
+/// 1e-12 m to which geardyn prints amplitudes (six decimals of a micrometre)
+/// and far below the error of the steps themselves (4e-11 m between the paper's
+/// Table 3 at dt = 1e-7 and at 1e-9). Newton converges quadratically, so what
+/// remains after a correction of this size is smaller still. (It was 1e-15 m: at dt = 1e-7 that took a second iteration in
+/// about nine steps of ten, which changed no printed figure of the paper's
+/// reproduction, designs of experiments or sweeps; see docs/benchmarks.md.)
+pub const DEFAULT_NEWTON_TOLERANCE: f64 = 1e-13;
+
 impl Default for Settings {
     fn default() -> Self {
         Settings {
@@ -136,7 +145,7 @@ impl Default for Settings {
             duration: 0.125,
             method: Method::default(),
             record_every: 1000,
-            newton_tolerance: 1e-15,
+            newton_tolerance: DEFAULT_NEWTON_TOLERANCE,
             max_newton_iterations: 30,
             runaway_limit: 1e-3,
             progress_every: 1_000_000,
