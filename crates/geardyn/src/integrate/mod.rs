@@ -133,9 +133,10 @@ pub struct Settings {
 /// 1e-12 m to which geardyn prints amplitudes (six decimals of a micrometre)
 /// and far below the error of the steps themselves (4e-11 m between the paper's
 /// Table 3 at dt = 1e-7 and at 1e-9). Newton converges quadratically, so what
-/// remains after a correction of this size is smaller still. (It was 1e-15 m: at dt = 1e-7 that took a second iteration in
-/// about nine steps of ten, which changed no printed figure of the paper's
-/// reproduction, designs of experiments or sweeps; see docs/benchmarks.md.)
+/// remains after a correction of this size is smaller still. (It was 1e-15 m:
+/// at dt = 1e-7 that took a second iteration in about nine steps of ten, which
+/// changed no printed figure of the paper's reproduction, designs of
+/// experiments or sweeps; see docs/benchmarks.md.)
 pub const DEFAULT_NEWTON_TOLERANCE: f64 = 1e-13;
 
 impl Default for Settings {
