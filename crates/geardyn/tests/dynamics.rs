@@ -892,3 +892,56 @@ fn a_lane_that_runs_away_stops_alone() {
     }
     assert!(batched[1].is_err() && batched[0].is_ok() && batched[3].is_ok());
 }
+
+#[test]
+fn the_default_newton_tolerance_costs_no_accuracy() {
+    // The default tolerance (1e-13 m on the displacement correction) against
+    // 1e-15 m at the fast mode's dt = 1e-7, paper form, with unbalance
+    // (simulation 4), 100,000 steps: one Newton iteration per step instead of
+    // about two, and the centre displacements and h within the default
+    // tolerance itself of the tightly converged run (geardyn prints amplitudes
+    // to 1e-12 m). The first Newton step nearly solves each step (seen: 2.3e-15 m
+    // apart, from the start-up transient, for tolerances from 1e-13 to 1e-10 m):
+    // a poor first step (a wrong tangent) would fail this.
+    assert_eq!(
+        DEFAULT_NEWTON_TOLERANCE,
+        Settings::default().newton_tolerance
+    );
+    let m = model(paper_system(4, MeshLaw::Paper));
+    let run = |tol: f64| {
+        let s = Settings {
+            dt: 1e-7,
+            duration: 1e-2,
+            record_every: 10,
+            newton_tolerance: tol,
+            ..Default::default()
+        };
+        simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap()
+    };
+    let (loose, sl) = run(DEFAULT_NEWTON_TOLERANCE);
+    let (tight, st) = run(1e-15);
+    assert!(
+        sl.newton_iterations <= sl.steps + sl.steps / 100,
+        "{} iterations in {} steps",
+        sl.newton_iterations,
+        sl.steps
+    );
+    assert!(
+        st.newton_iterations > sl.steps + sl.steps / 2,
+        "1e-15 m took {} iterations in {} steps",
+        st.newton_iterations,
+        st.steps
+    );
+    assert_eq!(loose.len(), tight.len());
+    let mut worst: f64 = 0.0;
+    for (a, b) in loose.iter().zip(&tight) {
+        for i in [0, 1, 3, 4] {
+            worst = worst.max((a.u[i] - b.u[i]).abs());
+        }
+        worst = worst.max((a.mesh.h - b.mesh.h).abs());
+    }
+    assert!(
+        worst <= DEFAULT_NEWTON_TOLERANCE,
+        "displacements differ by {worst:e} m"
+    );
+}
