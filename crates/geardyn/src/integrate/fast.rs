@@ -15,10 +15,16 @@
 //!   total degree 3 interpolating at the Chebyshev nodes of a square of half
 //!   width 5e-6 about the current operating point ([`LocalGeometry`]),
 //!   re-fitted when the state leaves the square: five quantities (exact form)
-//!   or eight (paper form), one Horner scheme of nine multiply-adds each. The
-//!   polynomials agree with the functions within 32 ulp of each quantity's
-//!   largest value on the square plus 1/16 ulp of what the quantity is added
-//!   to (test `geometry_polynomials_match_the_functions`): exact to rounding.
+//!   or eight (paper form). The polynomials agree with the functions within
+//!   32 ulp of each quantity's largest value on the square plus 1/16 ulp of
+//!   what the quantity is added to (test
+//!   `geometry_polynomials_match_the_functions`): exact to rounding. A step
+//!   evaluates the cubics' Taylor polynomials of degree 2 about a point of the
+//!   square ([`Taylor`], four multiply-adds a quantity), moved when the state
+//!   leaves a smaller square about that point on which their truncation (the
+//!   cubics' terms of degree 3) stays below another 1/16 ulp of what each
+//!   quantity is added to: half width 7.2e-8 (paper form) or 1.1e-7 (exact
+//!   form) for the paper's pair, a move every 5,000 steps or more at dt = 1e-9.
 //! - **One division for k_m.** The tooth-pair compliances come from the
 //!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
 //!   one fraction, so double contact costs one division, not two.
@@ -139,7 +145,10 @@ fn chebyshev_monomials(values: &[f64; NODES]) -> [f64; NODES] {
 /// e_y - e_y,c), one per geometric quantity, that interpolate the quantities
 /// on the tensor grid of Chebyshev nodes of the square of half width
 /// [`GEO_HALF_WIDTH`] about (e_x,c, e_y,c); the terms of higher total degree of
-/// the tensor interpolant (below 1e-22 of the scale) are dropped.
+/// the tensor interpolant (below 1e-22 of the scale) are dropped. The loop
+/// does not evaluate them: it evaluates their Taylor polynomials of degree 1
+/// or 2 ([`Taylor`]) about a point of the square, valid on a small square
+/// about it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalGeometry {
     /// e_x at the centre of the square.
@@ -150,13 +159,35 @@ pub struct LocalGeometry {
     c: [[[f64; NQ]; NODES]; NODES],
     /// A lower bound of the backlash b_t (m) on the square.
     bt_lo: f64,
+    /// Whether the quantities are the paper form's.
+    paper: bool,
+    /// The half width of the squares on which the Taylor polynomials stay
+    /// within `LocalGeometry::tolerance` of the cubics.
+    taylor_radius: f64,
 }
 
+/// The largest half width of a [`Taylor`] polynomial's square; a Taylor
+/// polynomial is centred at most GEO_HALF_WIDTH - TAYLOR_MAX from the
+/// centre of its cubic's square, so that its square lies inside that one.
+const TAYLOR_MAX: f64 = GEO_HALF_WIDTH / 8.0;
+
+/// Binomial coefficients C(n, k) for n <= 3.
+const BINOMIAL: [[f64; NODES]; NODES] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [1.0, 1.0, 0.0, 0.0],
+    [1.0, 2.0, 1.0, 0.0],
+    [1.0, 3.0, 3.0, 1.0],
+];
+
 impl LocalGeometry {
-    /// The interpolants of `f` about (ex_c, ey_c), with `bt` the backlash b_t.
+    /// The interpolants of `f` about (ex_c, ey_c), with `bt` the backlash b_t;
+    /// `added[q]` is the scale of what quantity q is added to (the Taylor
+    /// polynomials' truncation stays below 1/16 ulp of it).
     fn fit(
         f: impl Fn(f64, f64) -> [f64; NQ],
         bt: impl Fn(f64, f64) -> f64,
+        paper: bool,
+        added: [f64; NQ],
         ex_c: f64,
         ey_c: f64,
     ) -> Self {
@@ -193,12 +224,84 @@ impl LocalGeometry {
                 hi = hi.max(b);
             }
         }
-        LocalGeometry {
+        let mut geo = LocalGeometry {
             ex_c,
             ey_c,
             c,
             bt_lo: lo - (hi - lo),
+            paper,
+            taylor_radius: TAYLOR_MAX,
+        };
+        let mut big = [0.0f64; NQ];
+        for row in &values {
+            for v in row {
+                for q in 0..NQ {
+                    big[q] = big[q].max(v[q].abs());
+                }
+            }
         }
+        geo.taylor_radius = geo.radius(std::array::from_fn(|q| {
+            Self::tolerance(added[q].max(big[q]))
+        }));
+        geo
+    }
+
+    /// The truncation tolerance of the Taylor polynomials of a quantity added
+    /// to something of size `scale`: 1/16 ulp of it.
+    fn tolerance(scale: f64) -> f64 {
+        f64::EPSILON / 16.0 * scale
+    }
+
+    /// The largest half width r <= [`TAYLOR_MAX`] for which, about any point
+    /// of the square, each quantity's Taylor polynomial of degree 2 differs
+    /// from its cubic by at most `tol[q]` where |dx|, |dy| <= r: the difference
+    /// is the cubic's terms of degree 3, the same about every point, at most
+    /// S3 r^3 with S3 the sum of their |coefficients|.
+    fn radius(&self, tol: [f64; NQ]) -> f64 {
+        let m = if self.paper { NQ } else { 5 };
+        let mut r = TAYLOR_MAX;
+        for (q, &tol) in tol.iter().enumerate().take(m) {
+            let s3 = self.c[0][3][q].abs()
+                + self.c[1][2][q].abs()
+                + self.c[2][1][q].abs()
+                + self.c[3][0][q].abs();
+            if s3 > 0.0 {
+                r = r.min((tol / s3).cbrt());
+            }
+        }
+        r
+    }
+
+    /// The Taylor polynomials of the cubics about (ex, ey), or None where
+    /// (ex, ey) is not within GEO_HALF_WIDTH - TAYLOR_MAX of the centre (or
+    /// not finite).
+    fn taylor(&self, ex: f64, ey: f64) -> Option<Taylor> {
+        let (a, b) = (ex - self.ex_c, ey - self.ey_c);
+        let lim = GEO_HALF_WIDTH - TAYLOR_MAX;
+        if !(a.abs() <= lim && b.abs() <= lim) {
+            return None;
+        }
+        let pa = [1.0, a, a * a, a * a * a];
+        let pb = [1.0, b, b * b, b * b * b];
+        // The coefficient of s^i t^j of p(a + s, b + t), p = sum C(k, l) x^k y^l.
+        let coef = |q: usize, i: usize, j: usize| {
+            let mut sum = 0.0;
+            for l in j..NODES {
+                for k in i..NODES - l {
+                    sum +=
+                        self.c[l][k][q] * BINOMIAL[k][i] * BINOMIAL[l][j] * pa[k - i] * pb[l - j];
+                }
+            }
+            sum
+        };
+        let powers = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)];
+        let c = powers.map(|(i, j)| std::array::from_fn(|q| coef(q, i, j)));
+        Some(Taylor {
+            ex,
+            ey,
+            radius: self.taylor_radius,
+            c,
+        })
     }
 
     /// The quantities at (ex_c + dx, ey_c + dy), the multiply-adds done by `A`.
@@ -208,18 +311,26 @@ impl LocalGeometry {
     }
 }
 
-/// The first M polynomials of [`LocalGeometry`] with coefficients `c` at
-/// (dx, dy), lane by lane (the others zero): for each quantity, Horner in dx
-/// for each power of dy, then Horner in dy (written out for degree 3). One
-/// quantity at a time keeps the partial sums in registers (eight quantities
-/// side by side would not fit in sixteen).
+/// The Taylor polynomials of degree 2 of the cubics of a [`LocalGeometry`]
+/// about a point (e_x,t, e_y,t) of its square, each within 1/16 ulp of what
+/// the quantity is added to of its cubic where |e_x - e_x,t| and
+/// |e_y - e_y,t| are at most `radius` (7.2e-8 for the paper's pair in the
+/// paper form, 14 nm of relative centre displacement): the loop's geometry, four multiply-adds per
+/// quantity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Taylor {
+    ex: f64,
+    ey: f64,
+    radius: f64,
+    /// c[j][q]: the coefficient of the j-th of 1, s, t, s^2, s t, t^2 of
+    /// quantity q, with (s, t) = (e_x - e_x,t, e_y - e_y,t).
+    c: [[f64; NQ]; 6],
+}
+
+/// The Taylor polynomials `c` at (s, t) = (lx, ly), lane by lane: the first
+/// five quantities (exact form) or all eight (paper form), the others zero.
 #[inline(always)]
-fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
-    c: &[[[L; NQ]; NODES]; NODES],
-    dx: L,
-    dy: L,
-) -> [L; NQ] {
-    const _: () = assert!(GEO_DEGREE == 3);
+fn eval_taylor<L: Lane, A: MulAdd, const PAPER: bool>(c: &[[L; NQ]; 6], lx: L, ly: L) -> [L; NQ] {
     // (A function, not a closure: a closure is compiled without the loop's
     // target features.)
     #[inline(always)]
@@ -227,6 +338,27 @@ fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
         L::fma::<A>(a, b, c)
     }
     let f = f::<L, A>;
+    let m = if PAPER { NQ } else { 5 };
+    let mut r = [L::splat(0.0); NQ];
+    for (q, rq) in r.iter_mut().enumerate().take(m) {
+        // (c00 + t (c01 + c02 t)) + s (c10 + c11 t + c20 s)
+        let y = f(f(c[5][q], ly, c[2][q]), ly, c[0][q]);
+        *rq = f(f(c[3][q], lx, f(c[4][q], ly, c[1][q])), lx, y);
+    }
+    r
+}
+
+/// The first M polynomials of [`LocalGeometry`] with coefficients `c` at
+/// (dx, dy) (the others zero): for each quantity, Horner in dx for each power
+/// of dy, then Horner in dy (written out for degree 3).
+#[cfg(test)]
+fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
+    c: &[[[L; NQ]; NODES]; NODES],
+    dx: L,
+    dy: L,
+) -> [L; NQ] {
+    const _: () = assert!(GEO_DEGREE == 3);
+    let f = |a: L, b: L, c: L| L::fma::<A>(a, b, c);
     let mut r = [L::splat(0.0); NQ];
     for (q, rq) in r.iter_mut().enumerate().take(M) {
         let a0 = f(
@@ -353,6 +485,15 @@ impl Shape {
         }
     }
 
+    /// The scale of what each quantity of [`Shape::quantities`] is added to:
+    /// 1 for sin psi and cos psi, the rate and direction coefficients and
+    /// psi - alpha_0 (in an angle of order 1 rad), d_0 sin alpha_0 for the line
+    /// length change; 0 for the part of h (its own size then sets the scale:
+    /// stricter than h's).
+    fn added(&self) -> [f64; NQ] {
+        [1.0, 1.0, 0.0, self.line0, 1.0, 1.0, 1.0, 1.0]
+    }
+
     /// The change of the backlash with the centres, R (inv alpha - inv alpha_0).
     fn backlash_change(&self, ex: f64, ey: f64) -> f64 {
         self.rsum * self.dinv(ex * (2.0 + ex) + ey * ey)
@@ -451,6 +592,8 @@ pub(super) struct FastNewmark<'a> {
     me: [f64; 2],
     gravity: [f64; 2],
     geo: LocalGeometry,
+    /// The Taylor polynomials of `geo` that the loop evaluates.
+    taylor: Taylor,
     rotors: [Rotor; 2],
     stiff: Stiff,
     /// Per gear with equal x and y diagonal terms, 1 / (d_th - me^2 / d_x): the
@@ -547,6 +690,8 @@ impl<'a> FastNewmark<'a> {
         let ey = (start[4] - start[1]) / d0;
         let ok = ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25;
         let (ex, ey) = if ok { (ex, ey) } else { (0.0, 0.0) };
+        let geo = fit_geometry(&shape, paper, p.half_backlash, ex, ey);
+        let taylor = geo.taylor(ex, ey)?;
         let kernel = FastNewmark {
             schur_inv_const,
             model,
@@ -571,7 +716,8 @@ impl<'a> FastNewmark<'a> {
             x_weights: stepper.weights.map(|w| w / x_limit),
             me,
             gravity: g,
-            geo: fit_geometry(&shape, paper, p.half_backlash, ex, ey),
+            geo,
+            taylor,
             shape,
             rotors: [
                 Rotor::new(p.speeds[0], p.unbalance[0].phase, dt),
@@ -601,11 +747,28 @@ impl<'a> FastNewmark<'a> {
                 == other.schur_inv_const.map(|c| c.is_some())
     }
 
-    /// Fits the local geometry polynomials about (ex, ey).
+    /// Moves the Taylor polynomials to (ex, ey), first fitting the cubics
+    /// about it where it is too near the edge of their square; false where
+    /// (ex, ey) is out of range (not finite, or a centre displacement of a
+    /// quarter of d_0).
     #[cold]
     #[inline(never)]
-    fn refit(&mut self, ex: f64, ey: f64) {
+    fn relocate(&mut self, ex: f64, ey: f64) -> bool {
+        if !(ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25) {
+            return false;
+        }
+        if let Some(t) = self.geo.taylor(ex, ey) {
+            self.taylor = t;
+            return true;
+        }
         self.geo = fit_geometry(&self.shape, self.paper, self.half_backlash, ex, ey);
+        match self.geo.taylor(ex, ey) {
+            Some(t) => {
+                self.taylor = t;
+                true
+            }
+            None => false,
+        }
     }
 
     /// Runs the fixed-step loop of [`super::simulate`] from step 0 to `n_steps`.
@@ -669,6 +832,8 @@ fn fit_geometry(shape: &Shape, paper: bool, hb: f64, ex: f64, ey: f64) -> LocalG
     LocalGeometry::fit(
         |x, y| shape.quantities(paper, x, y),
         |x, y| hb + shape.backlash_change(x, y),
+        paper,
+        shape.added(),
         ex,
         ey,
     )
@@ -744,11 +909,13 @@ struct Pack<L: Lane> {
     me: [L; 2],
     gravity: [L; 2],
     schur_const: [L; 2],
-    ex_c: L,
-    ey_c: L,
+    /// The centre of each lane's [`Taylor`] polynomials, their half width.
+    ex_t: L,
+    ey_t: L,
+    radius: L,
     bt_lo: L,
-    /// geo[l][k][q]: the coefficients of [`LocalGeometry`], lane by lane.
-    geo: [[[L; NQ]; NODES]; NODES],
+    /// geo[j][q]: the coefficients of the [`Taylor`] polynomials, lane by lane.
+    geo: [[L; NQ]; 6],
 }
 
 /// The loop over the lanes of `L`.
@@ -945,15 +1112,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
 
     /// Copies lane `l`'s local geometry into the pack.
     fn load_geometry(&mut self, l: usize) {
-        let g = &self.lanes[l].geo;
-        self.p.ex_c.put(l, g.ex_c);
-        self.p.ey_c.put(l, g.ey_c);
-        self.p.bt_lo.put(l, g.bt_lo);
-        for (pl, gl) in self.p.geo.iter_mut().zip(&g.c) {
-            for (pk, gk) in pl.iter_mut().zip(gl) {
-                for (pq, gq) in pk.iter_mut().zip(gk) {
-                    pq.put(l, *gq);
-                }
+        let k = &self.lanes[l];
+        let t = &k.taylor;
+        self.p.ex_t.put(l, t.ex);
+        self.p.ey_t.put(l, t.ey);
+        self.p.radius.put(l, t.radius);
+        self.p.bt_lo.put(l, k.geo.bt_lo);
+        for (pj, tj) in self.p.geo.iter_mut().zip(&t.c) {
+            for (pc, tc) in pj.iter_mut().zip(tj) {
+                pc.put(l, *tc);
             }
         }
     }
@@ -1121,20 +1288,18 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let zero = L::splat(0.0);
         let ex = (u1[3] - u1[0]) * self.p.inv_d0;
         let ey = (u1[4] - u1[1]) * self.p.inv_d0;
-        let mut dx = ex - self.p.ex_c;
-        let mut dy = ey - self.p.ey_c;
-        let hw = L::splat(GEO_HALF_WIDTH);
-        let inside = dx.abs().le(hw).and(dy.abs().le(hw));
+        let mut lx = ex - self.p.ex_t;
+        let mut ly = ey - self.p.ey_t;
+        let r = self.p.radius;
+        let inside = lx.abs().le(r).and(ly.abs().le(r));
         let mut ok = active;
         if !inside.or(active.not()).all() {
             for l in 0..L::N {
                 if active.test(l) && !inside.test(l) {
-                    let (x, y) = (ex.get(l), ey.get(l));
-                    if x.is_finite() && y.is_finite() && x.abs() < 0.25 && y.abs() < 0.25 {
-                        self.lanes[l].refit(x, y);
+                    if self.lanes[l].relocate(ex.get(l), ey.get(l)) {
                         self.load_geometry(l);
-                        dx.put(l, 0.0);
-                        dy.put(l, 0.0);
+                        lx.put(l, 0.0);
+                        ly.put(l, 0.0);
                     } else {
                         ok.put(l, false);
                     }
@@ -1143,9 +1308,9 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         }
         // The exact form needs five quantities, the paper form eight.
         let q = if self.paper {
-            eval_geometry::<L, A, NQ>(&self.p.geo, dx, dy)
+            eval_taylor::<L, A, true>(&self.p.geo, lx, ly)
         } else {
-            eval_geometry::<L, A, 5>(&self.p.geo, dx, dy)
+            eval_taylor::<L, A, false>(&self.p.geo, lx, ly)
         };
         let p = &self.p;
         let (sp, cp) = (q[0], q[1]);
@@ -1676,10 +1841,11 @@ fn pack<L: Lane>(lanes: &[FastNewmark]) -> Pack<L> {
             gather(lanes, |k| k.schur_inv_const[0].unwrap_or(0.0)),
             gather(lanes, |k| k.schur_inv_const[1].unwrap_or(0.0)),
         ],
-        ex_c: L::splat(0.0),
-        ey_c: L::splat(0.0),
+        ex_t: L::splat(0.0),
+        ey_t: L::splat(0.0),
+        radius: L::splat(0.0),
         bt_lo: L::splat(0.0),
-        geo: [[[L::splat(0.0); NQ]; NODES]; NODES],
+        geo: [[L::splat(0.0); NQ]; 6],
     }
 }
 
@@ -1694,6 +1860,15 @@ mod tests {
         let c = chebyshev_monomials(&z.map(f));
         for (got, want) in c.iter().zip([0.5, -2.0, 0.25, -3.0]) {
             assert!((got - want).abs() < 1e-14, "{got} vs {want}");
+        }
+    }
+
+    /// [`eval_taylor`] for either form.
+    fn eval_taylor_any<A: MulAdd>(paper: bool, c: &[[f64; NQ]; 6], s: f64, t: f64) -> [f64; NQ] {
+        if paper {
+            eval_taylor::<f64, A, true>(c, s, t)
+        } else {
+            eval_taylor::<f64, A, false>(c, s, t)
         }
     }
 
@@ -1714,6 +1889,8 @@ mod tests {
                 let geo = LocalGeometry::fit(
                     |x, y| sh.quantities(paper, x, y),
                     |x, y| sh.backlash_change(x, y),
+                    paper,
+                    sh.added(),
                     exc,
                     eyc,
                 );
@@ -1756,6 +1933,50 @@ mod tests {
                         }
                         let bt = sh.backlash_change(exc + dx, eyc + dy);
                         assert!(geo.bt_lo <= bt, "{} > {bt}", geo.bt_lo);
+                    }
+                }
+                assert!(worst > 0.0);
+                // The Taylor polynomials about points of the square, on their
+                // own squares: the cubic's tolerance plus 1/16 ulp of what the
+                // quantity is added to for the truncation.
+                let r = geo.taylor_radius;
+                assert!(r > 1e-8 && r <= TAYLOR_MAX, "radius {r:e}");
+                let lim = GEO_HALF_WIDTH - TAYLOR_MAX;
+                assert!(geo.taylor(exc + 1.01 * lim, eyc).is_none());
+                assert!(geo.taylor(exc, eyc - 1.01 * lim).is_none());
+                let m = if paper { NQ } else { 5 };
+                let mut worst: f64 = 0.0;
+                for (a, b) in [
+                    (0.0, 0.0),
+                    (0.999 * lim, -0.999 * lim),
+                    (-0.3 * lim, 0.7 * lim),
+                ] {
+                    let (tx, ty) = (exc + a, eyc + b);
+                    let t = geo.taylor(tx, ty).unwrap();
+                    for j in 0..=10 {
+                        for i in 0..=10 {
+                            let s = r * (i as f64 / 5.0 - 1.0);
+                            let u = r * (j as f64 / 5.0 - 1.0);
+                            let got = eval_taylor_any::<Separate>(paper, &t.c, s, u);
+                            let want = sh.quantities(paper, tx + s, ty + u);
+                            for q in 0..NQ {
+                                let err = (got[q] - want[q]).abs();
+                                if q >= m {
+                                    assert_eq!(got[q], 0.0);
+                                    continue;
+                                }
+                                let tol =
+                                    f64::EPSILON / 8.0 * scale[q] + 32.0 * f64::EPSILON * big[q];
+                                worst = worst.max(err / tol);
+                                assert!(
+                                    err <= tol,
+                                    "paper {paper}, Taylor about ({a:e}, {b:e}), quantity {q} at \
+                                     ({s:e}, {u:e}): {} vs {}",
+                                    got[q],
+                                    want[q]
+                                );
+                            }
+                        }
                     }
                 }
                 assert!(worst > 0.0);
