@@ -1,8 +1,8 @@
-//! Runs 20,000 Newmark steps of the paper's simulation 1 (dt = 1e-9, exact form)
+//! Runs 20,000 Newmark steps (unless told otherwise) of the paper's simulation 1 (dt = 1e-9, exact form)
 //! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps [paper|exact] [SIM]`
 //! (simulation 1 unless SIM is given); with a third argument `batch`, four copies
 //! of it as one batch. The environment variable GEARDYN_PROFILE_DT sets the step
-//! (s) instead of 1e-9.
+//! (s) instead of 1e-9, GEARDYN_PROFILE_STEPS the number of steps.
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -22,10 +22,14 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1e-9);
+    let steps: f64 = std::env::var("GEARDYN_PROFILE_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20_000.0);
     let u = static_equilibrium(&m).unwrap();
     let s = Settings {
         dt,
-        duration: 20_000.0 * dt,
+        duration: steps * dt,
         record_every: 0,
         ..Default::default()
     };

@@ -169,15 +169,7 @@ pub struct LocalGeometry {
 /// The largest half width of a [`Taylor`] polynomial's square; a Taylor
 /// polynomial is centred at most GEO_HALF_WIDTH - TAYLOR_MAX from the
 /// centre of its cubic's square, so that its square lies inside that one.
-const TAYLOR_MAX: f64 = GEO_HALF_WIDTH / 8.0;
-
-/// Binomial coefficients C(n, k) for n <= 3.
-const BINOMIAL: [[f64; NODES]; NODES] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [1.0, 1.0, 0.0, 0.0],
-    [1.0, 2.0, 1.0, 0.0],
-    [1.0, 3.0, 3.0, 1.0],
-];
+const TAYLOR_MAX: f64 = GEO_HALF_WIDTH / 32.0;
 
 impl LocalGeometry {
     /// The interpolants of `f` about (ex_c, ey_c), with `bt` the backlash b_t;
@@ -281,21 +273,27 @@ impl LocalGeometry {
         if !(a.abs() <= lim && b.abs() <= lim) {
             return None;
         }
-        let pa = [1.0, a, a * a, a * a * a];
-        let pb = [1.0, b, b * b, b * b * b];
-        // The coefficient of s^i t^j of p(a + s, b + t), p = sum C(k, l) x^k y^l.
-        let coef = |q: usize, i: usize, j: usize| {
-            let mut sum = 0.0;
-            for l in j..NODES {
-                for k in i..NODES - l {
-                    sum +=
-                        self.c[l][k][q] * BINOMIAL[k][i] * BINOMIAL[l][j] * pa[k - i] * pb[l - j];
-                }
-            }
-            sum
-        };
-        let powers = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)];
-        let c = powers.map(|(i, j)| std::array::from_fn(|q| coef(q, i, j)));
+        // The coefficients of s^i t^j of p(a + s, b + t), p = sum C(k, l) x^k y^l,
+        // written out for degree 3 (C(k, l) = self.c[l][k]).
+        const _: () = assert!(GEO_DEGREE == 3);
+        let b2 = b * b;
+        let mut c = [[0.0; NQ]; 6];
+        for q in 0..NQ {
+            let k = |i: usize, j: usize| self.c[j][i][q];
+            c[0][q] = k(0, 0)
+                + a * (k(1, 0) + a * (k(2, 0) + a * k(3, 0)))
+                + b * (k(0, 1) + a * (k(1, 1) + a * k(2, 1)))
+                + b2 * (k(0, 2) + a * k(1, 2) + b * k(0, 3));
+            c[1][q] = k(1, 0)
+                + a * (2.0 * k(2, 0) + 3.0 * a * k(3, 0))
+                + b * (k(1, 1) + 2.0 * a * k(2, 1) + b * k(1, 2));
+            c[2][q] = k(0, 1)
+                + a * (k(1, 1) + a * k(2, 1))
+                + b * (2.0 * k(0, 2) + 2.0 * a * k(1, 2) + 3.0 * b * k(0, 3));
+            c[3][q] = k(2, 0) + 3.0 * a * k(3, 0) + b * k(2, 1);
+            c[4][q] = k(1, 1) + 2.0 * a * k(2, 1) + 2.0 * b * k(1, 2);
+            c[5][q] = k(0, 2) + a * k(1, 2) + 3.0 * b * k(0, 3);
+        }
         Some(Taylor {
             ex,
             ey,
@@ -488,8 +486,9 @@ impl Shape {
     /// The scale of what each quantity of [`Shape::quantities`] is added to:
     /// 1 for sin psi and cos psi, the rate and direction coefficients and
     /// psi - alpha_0 (in an angle of order 1 rad), d_0 sin alpha_0 for the line
-    /// length change; 0 for the part of h (its own size then sets the scale:
-    /// stricter than h's).
+    /// length change; 0 for the part of h, whose own largest value on the
+    /// square then sets the scale (it is subtracted from r_bp th_p + r_bg th_g,
+    /// of the same size, to give h).
     fn added(&self) -> [f64; NQ] {
         [1.0, 1.0, 0.0, self.line0, 1.0, 1.0, 1.0, 1.0]
     }

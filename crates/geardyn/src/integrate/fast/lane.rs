@@ -418,6 +418,7 @@ mod avx {
 
     /// Four numbers, one per simulation of a batch.
     #[derive(Debug, Clone, Copy)]
+    #[repr(transparent)]
     pub(crate) struct X4(pub __m256d);
 
     #[inline]
@@ -426,6 +427,7 @@ mod avx {
         _mm256_movemask_pd(m)
     }
 
+    #[cfg(test)]
     #[inline]
     #[target_feature(enable = "avx,fma")]
     fn to_array(x: __m256d) -> [f64; 4] {
@@ -435,6 +437,7 @@ mod avx {
         a
     }
 
+    #[cfg(test)]
     #[inline]
     #[target_feature(enable = "avx,fma")]
     fn from_array(a: [f64; 4]) -> __m256d {
@@ -533,15 +536,18 @@ mod avx {
         }
         #[inline(always)]
         fn get(self, l: usize) -> f64 {
-            unsafe { to_array(self.0)[l] }
+            // SAFETY: __m256d and [f64; 4] have the same size, and every bit
+            // pattern is valid for both. (No intrinsic: this runs outside the
+            // AVX copy of the loop too, in the code the loop calls.)
+            let a: [f64; 4] = unsafe { std::mem::transmute(self.0) };
+            a[l]
         }
         #[inline(always)]
         fn put(&mut self, l: usize, x: f64) {
-            unsafe {
-                let mut a = to_array(self.0);
-                a[l] = x;
-                self.0 = from_array(a);
-            }
+            // SAFETY: X4 is a transparent __m256d, 32 bytes aligned to 32, so
+            // it is also four f64 (size 32, alignment 8).
+            let a = unsafe { &mut *(self as *mut X4).cast::<[f64; 4]>() };
+            a[l] = x;
         }
         #[inline(always)]
         fn fma<A: MulAdd>(a: Self, b: Self, c: Self) -> Self {
