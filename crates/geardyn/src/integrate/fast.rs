@@ -1339,11 +1339,13 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             zero
         };
         let angle = L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi);
-        let k = match &self.pem {
+        let one = L::splat(1.0);
+        // k_m as a fraction kn / kd.
+        let (kn, kd) = match &self.pem {
             Some(pem) if drive.any() => {
                 pem_stiffness::<L, A>(pem, p.line0, angle, q[3], &mut self.intervals)
             }
-            Some(_) => zero,
+            Some(_) => (zero, one),
             None => {
                 let mut k = zero;
                 for l in 0..L::N {
@@ -1354,7 +1356,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                         }
                     }
                 }
-                k
+                (k, one)
             }
         };
         // The linear part after the branches of the lookup: its twelve
@@ -1362,7 +1364,12 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let g = [sp, cp, rb0, -sp, -cp, rb1];
         self.linear_part::<A>(u1, v1, a1, &g, m, scratch);
         let p = &self.p;
-        let c = p.damping_factor * k.max(zero).sqrt();
+        // k = kn / kd and c_m = f sqrt(k) = f sqrt(kn kd) / kd: the square root
+        // does not wait for the division (with kd = 1, k = kn and c_m = f sqrt(k)
+        // exactly).
+        let inv = one / kd;
+        let k = kn * inv;
+        let c = (kn * kd).max(zero).sqrt() * (p.damping_factor * inv);
         let w = L::fma::<A>(L::splat(self.ck), k, L::splat(self.cg) * c);
         let hd = L::fma::<A>(
             hvx,
@@ -1774,9 +1781,11 @@ fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L, last: &mut Interval<L>) -> 
 }
 
 /// k_m from the potential-energy tables at pinion angle `angle` with the line
-/// length d sin alpha = `line0` + `dline`, lane by lane: the pairs in contact
-/// among the candidates base - p_b + j p_b, their stiffnesses summed as one
-/// fraction num / den (one division for double contact), then scaled.
+/// length d sin alpha = `line0` + `dline`, lane by lane, as a fraction
+/// (n, d), k_m = n / d: the pairs in contact among the candidates
+/// base - p_b + j p_b, their stiffnesses summed as one fraction num / den,
+/// then scaled, n = factor num + offset den, d = den (one division for double
+/// contact, done by the caller).
 #[inline(always)]
 fn pem_stiffness<L: Lane, A: MulAdd>(
     p: &PemLookup,
@@ -1784,7 +1793,7 @@ fn pem_stiffness<L: Lane, A: MulAdd>(
     angle: L,
     dline: L,
     last: &mut [[Interval<L>; 2]; MAX_PAIRS + 2],
-) -> L {
+) -> (L, L) {
     let x = L::splat(p.pinion_base_radius) * angle * L::splat(p.inv_base_pitch);
     let f = x - x.trunc();
     let one = L::splat(1.0);
@@ -1808,7 +1817,10 @@ fn pem_stiffness<L: Lane, A: MulAdd>(
         }
         s = s + pb;
     }
-    L::fma::<A>(L::splat(p.factor), num / den, L::splat(p.offset))
+    (
+        L::fma::<A>(L::splat(p.factor), num, L::splat(p.offset) * den),
+        den,
+    )
 }
 
 /// The per-simulation constants of `lanes` side by side (the local geometry
