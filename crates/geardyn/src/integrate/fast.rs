@@ -1169,15 +1169,27 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     }
 
     /// Solves gear `i`'s arrow-shaped block of A x = b (unbalance couplings)
-    /// for its three unknowns, with (sin, cos) of the gear's angle and the
-    /// inverse Schur complement.
+    /// for its three unknowns, with the couplings (pp, qq) = (-me sin, me cos)
+    /// of the gear's angle, (pp, qq) times the x and y diagonal's inverses, and
+    /// the inverse Schur complement. (With me = 0 it gives b times the
+    /// diagonal's inverse exactly.)
     #[inline(always)]
-    fn arrow(&self, i: usize, (s, c): (L, L), schur_inv: L, b: [L; 3]) -> [L; 3] {
+    fn arrow<A: MulAdd>(
+        &self,
+        i: usize,
+        (pp, qq): (L, L),
+        (ppi, qqi): (L, L),
+        schur_inv: L,
+        b: [L; 3],
+    ) -> [L; 3] {
         let o = 3 * i;
-        let (pp, qq) = (-self.p.me[i] * s, self.p.me[i] * c);
         let (ix, iy) = (self.p.dinv[o], self.p.dinv[o + 1]);
-        let z = (b[2] - pp * b[0] * ix - qq * b[1] * iy) * schur_inv;
-        [(b[0] - pp * z) * ix, (b[1] - qq * z) * iy, z]
+        let z = L::fma::<A>(-ppi, b[0], L::fma::<A>(-qqi, b[1], b[2])) * schur_inv;
+        [
+            L::fma::<A>(-pp, z, b[0]) * ix,
+            L::fma::<A>(-qq, z, b[1]) * iy,
+            z,
+        ]
     }
 
     /// The linear part P = A^-1 (fext - M a1 - C v1 - K u1 + unbalance terms)
@@ -1240,18 +1252,27 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let (sn, cn) = (rs[I], rc[I]);
         let me = p.me[I];
         let (sf, cf) = Self::sin_cos_small::<A>(u1[o + 2]);
-        let (s, c) = (sn * cf + cn * sf, cn * cf - sn * sf);
+        // (A function, not a closure: a closure is compiled without the loop's
+        // target features.)
+        #[inline(always)]
+        fn f<L: Lane, A: MulAdd>(a: L, b: L, c: L) -> L {
+            L::fma::<A>(a, b, c)
+        }
+        let f = f::<L, A>;
+        let s = f(sn, cf, cn * sf);
+        let c = f(cn, cf, -(sn * sf));
         let w = p.speeds[I] + v1[o + 2];
         let w2 = w * w;
-        b[0] = b[0] + me * (a1[o + 2] * s + w2 * c);
-        b[1] = b[1] - me * (a1[o + 2] * c - w2 * s);
-        b[2] =
-            b[2] - (me * (a1[o + 1] * c - a1[o] * s) + me * (p.gravity[0] * s - p.gravity[1] * c));
+        let th = a1[o + 2];
+        b[0] = f(me, f(th, s, w2 * c), b[0]);
+        b[1] = f(-me, f(th, c, -(w2 * s)), b[1]);
+        let t = f(a1[o + 1], c, -(a1[o] * s)) + f(p.gravity[0], s, -(p.gravity[1] * c));
+        b[2] = f(-me, t, b[2]);
+        let (pp, qq) = (-me * s, me * c);
         let schur_inv = if self.schur_is_const[I] {
             // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
             p.schur_const[I]
         } else {
-            let (pp, qq) = (-me * s, me * c);
             let ck = L::splat(self.ck);
             let cg = L::splat(self.cg);
             let schur = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2]
@@ -1259,8 +1280,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 - qq * qq * p.dinv[o + 1];
             L::splat(1.0) / schur
         };
-        let x = self.arrow(I, (s, c), schur_inv, b);
-        let y = self.arrow(I, (s, c), schur_inv, [g[o], g[o + 1], g[o + 2]]);
+        let pq = (pp, qq);
+        let pqi = (pp * p.dinv[o], qq * p.dinv[o + 1]);
+        let x = self.arrow::<A>(I, pq, pqi, schur_inv, b);
+        let y = self.arrow::<A>(I, pq, pqi, schur_inv, [g[o], g[o + 1], g[o + 2]]);
         out.p[o..o + 3].copy_from_slice(&x);
         out.ag[o..o + 3].copy_from_slice(&y);
     }
