@@ -24,7 +24,10 @@
 //!   leaves a smaller square about that point on which their truncation (the
 //!   cubics' terms of degree 3) stays below another 1/16 ulp of what each
 //!   quantity is added to: half width 7.2e-8 (paper form) or 1.1e-7 (exact
-//!   form) for the paper's pair, a move every 5,000 steps or more at dt = 1e-9.
+//!   form) for the paper's pair, a move every few hundred steps at dt = 1e-9.
+//!   A simulation whose polynomials move too often to pay (eight moves in a
+//!   row less than 32 steps apart: at dt = 1e-7 after some 500 steps) turns
+//!   to evaluating the cubics for the rest of its run, lane by lane.
 //! - **One division for k_m.** The tooth-pair compliances come from the
 //!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
 //!   one fraction, so double contact costs one division, not two.
@@ -91,6 +94,11 @@ const NODES: usize = GEO_DEGREE + 1;
 const NQ: usize = 8;
 /// The coast flanks must stay this far apart (m) for the kernel to take a step.
 const BACK_MARGIN: f64 = 1e-12;
+/// Moves of the Taylor polynomials less than this many steps apart count
+/// towards [`STRIKES`].
+const SHORT_MOVE: u64 = 32;
+/// This many short moves in a row turn a simulation to the cubics.
+const STRIKES: u32 = 8;
 /// Steps between exact recomputations of the unbalance angles' cosine and sine.
 pub(super) const RESYNC: u64 = 64;
 
@@ -349,14 +357,20 @@ fn eval_taylor<L: Lane, A: MulAdd, const PAPER: bool>(c: &[[L; NQ]; 6], lx: L, l
 /// The first M polynomials of [`LocalGeometry`] with coefficients `c` at
 /// (dx, dy) (the others zero): for each quantity, Horner in dx for each power
 /// of dy, then Horner in dy (written out for degree 3).
-#[cfg(test)]
+#[inline(always)]
 fn eval_geometry<L: Lane, A: MulAdd, const M: usize>(
     c: &[[[L; NQ]; NODES]; NODES],
     dx: L,
     dy: L,
 ) -> [L; NQ] {
     const _: () = assert!(GEO_DEGREE == 3);
-    let f = |a: L, b: L, c: L| L::fma::<A>(a, b, c);
+    // (A function, not a closure: a closure is compiled without the loop's
+    // target features.)
+    #[inline(always)]
+    fn f<L: Lane, A: MulAdd>(a: L, b: L, c: L) -> L {
+        L::fma::<A>(a, b, c)
+    }
+    let f = f::<L, A>;
     let mut r = [L::splat(0.0); NQ];
     for (q, rq) in r.iter_mut().enumerate().take(M) {
         let a0 = f(
@@ -593,6 +607,15 @@ pub(super) struct FastNewmark<'a> {
     geo: LocalGeometry,
     /// The Taylor polynomials of `geo` that the loop evaluates.
     taylor: Taylor,
+    /// Whether the loop evaluates the cubics instead (the state moves too
+    /// fast for the Taylor polynomials to pay, see [`FastNewmark::relocate`]).
+    cubic_mode: bool,
+    /// The step of the last move of the Taylor polynomials, and how many moves
+    /// in a row came less than [`SHORT_MOVE`] steps after the one before.
+    last_move: u64,
+    strikes: u32,
+    /// The step at which it turned to the cubics.
+    cubic_from: Option<u64>,
     rotors: [Rotor; 2],
     stiff: Stiff,
     /// Per gear with equal x and y diagonal terms, 1 / (d_th - me^2 / d_x): the
@@ -717,6 +740,10 @@ impl<'a> FastNewmark<'a> {
             gravity: g,
             geo,
             taylor,
+            cubic_mode: false,
+            last_move: 0,
+            strikes: 0,
+            cubic_from: None,
             shape,
             rotors: [
                 Rotor::new(p.speeds[0], p.unbalance[0].phase, dt),
@@ -746,21 +773,46 @@ impl<'a> FastNewmark<'a> {
                 == other.schur_inv_const.map(|c| c.is_some())
     }
 
-    /// Moves the Taylor polynomials to (ex, ey), first fitting the cubics
-    /// about it where it is too near the edge of their square; false where
-    /// (ex, ey) is out of range (not finite, or a centre displacement of a
-    /// quarter of d_0).
+    /// Moves the Taylor polynomials to (ex, ey) at step m, first fitting the
+    /// cubics about it where it is too near the edge of their square; false
+    /// where (ex, ey) is out of range (not finite, or a centre displacement of
+    /// a quarter of d_0). After [`STRIKES`] moves in a row less than
+    /// [`SHORT_MOVE`] steps apart (large steps: a move costs about as much as
+    /// the Taylor polynomials save in 20 steps) the simulation turns to the
+    /// cubics for the rest of the run, and a move re-fits them about (ex, ey)
+    /// when the state leaves their square. The decision depends on the
+    /// simulation's own states alone, so a batch's lanes take it at the same
+    /// steps as single runs.
     #[cold]
     #[inline(never)]
-    fn relocate(&mut self, ex: f64, ey: f64) -> bool {
+    fn relocate(&mut self, ex: f64, ey: f64, m: u64) -> bool {
         if !(ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25) {
             return false;
+        }
+        let refit = |k: &mut Self| {
+            k.geo = fit_geometry(&k.shape, k.paper, k.half_backlash, ex, ey);
+        };
+        if self.cubic_mode {
+            refit(self);
+            return true;
+        }
+        let short = m.wrapping_sub(self.last_move) < SHORT_MOVE;
+        self.last_move = m;
+        self.strikes = if short { self.strikes + 1 } else { 0 };
+        if self.strikes >= STRIKES {
+            self.cubic_mode = true;
+            self.cubic_from = Some(m);
+            let hw = GEO_HALF_WIDTH;
+            if !((ex - self.geo.ex_c).abs() <= hw && (ey - self.geo.ey_c).abs() <= hw) {
+                refit(self);
+            }
+            return true;
         }
         if let Some(t) = self.geo.taylor(ex, ey) {
             self.taylor = t;
             return true;
         }
-        self.geo = fit_geometry(&self.shape, self.paper, self.half_backlash, ex, ey);
+        refit(self);
         match self.geo.taylor(ex, ey) {
             Some(t) => {
                 self.taylor = t;
@@ -915,6 +967,12 @@ struct Pack<L: Lane> {
     bt_lo: L,
     /// geo[j][q]: the coefficients of the [`Taylor`] polynomials, lane by lane.
     geo: [[L; NQ]; 6],
+    /// cubic[l][k][q]: the coefficients of the cubics of [`LocalGeometry`],
+    /// for the lanes that evaluate them (whose ex_t, ey_t and radius are then
+    /// the centre and half width of the cubics' square).
+    cubic: [[[L; NQ]; NODES]; NODES],
+    /// The lanes that evaluate the cubics.
+    is_cubic: L::M,
 }
 
 /// The loop over the lanes of `L`.
@@ -938,6 +996,19 @@ struct Engine<'l, 'a, L: Lane> {
     rotors: Rotors<L>,
     /// The table intervals each candidate pair read last.
     intervals: [[Interval<L>; 2]; MAX_PAIRS + 2],
+    /// Which geometry polynomials the lanes evaluate.
+    mode: GeoMode,
+}
+
+/// Which geometry polynomials the lanes of a batch evaluate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GeoMode {
+    /// The Taylor polynomials, every lane.
+    Taylor,
+    /// The cubics, every lane.
+    Cubic,
+    /// Some each: both, selected lane by lane.
+    Mixed,
 }
 
 /// [`Rotor`] for each gear and lane: cos and sin of Omega t + phase advanced
@@ -1100,6 +1171,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             },
             rotors: Rotors::new(lanes),
             intervals: [[Interval::none(); 2]; MAX_PAIRS + 2],
+            mode: GeoMode::Taylor,
             lanes,
             p,
         };
@@ -1112,16 +1184,37 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     /// Copies lane `l`'s local geometry into the pack.
     fn load_geometry(&mut self, l: usize) {
         let k = &self.lanes[l];
-        let t = &k.taylor;
-        self.p.ex_t.put(l, t.ex);
-        self.p.ey_t.put(l, t.ey);
-        self.p.radius.put(l, t.radius);
         self.p.bt_lo.put(l, k.geo.bt_lo);
-        for (pj, tj) in self.p.geo.iter_mut().zip(&t.c) {
-            for (pc, tc) in pj.iter_mut().zip(tj) {
-                pc.put(l, *tc);
+        self.p.is_cubic.put(l, k.cubic_mode);
+        if k.cubic_mode {
+            let g = &k.geo;
+            self.p.ex_t.put(l, g.ex_c);
+            self.p.ey_t.put(l, g.ey_c);
+            self.p.radius.put(l, GEO_HALF_WIDTH);
+            for (pl, gl) in self.p.cubic.iter_mut().zip(&g.c) {
+                for (pk, gk) in pl.iter_mut().zip(gl) {
+                    for (pq, gq) in pk.iter_mut().zip(gk) {
+                        pq.put(l, *gq);
+                    }
+                }
+            }
+        } else {
+            let t = &k.taylor;
+            self.p.ex_t.put(l, t.ex);
+            self.p.ey_t.put(l, t.ey);
+            self.p.radius.put(l, t.radius);
+            for (pj, tj) in self.p.geo.iter_mut().zip(&t.c) {
+                for (pc, tc) in pj.iter_mut().zip(tj) {
+                    pc.put(l, *tc);
+                }
             }
         }
+        let cubic = self.lanes.iter().filter(|k| k.cubic_mode).count();
+        self.mode = match cubic {
+            0 => GeoMode::Taylor,
+            n if n == self.lanes.len() => GeoMode::Cubic,
+            _ => GeoMode::Mixed,
+        };
     }
 
     /// (sin d, cos d) as [`fastmath::sin_cos_small_by`], lane by lane: its
@@ -1318,21 +1411,47 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         if !inside.or(active.not()).all() {
             for l in 0..L::N {
                 if active.test(l) && !inside.test(l) {
-                    if self.lanes[l].relocate(ex.get(l), ey.get(l)) {
+                    if self.lanes[l].relocate(ex.get(l), ey.get(l), m) {
                         self.load_geometry(l);
-                        lx.put(l, 0.0);
-                        ly.put(l, 0.0);
+                        // Zero where the polynomials moved to (ex, ey).
+                        lx.put(l, ex.get(l) - self.p.ex_t.get(l));
+                        ly.put(l, ey.get(l) - self.p.ey_t.get(l));
                     } else {
                         ok.put(l, false);
                     }
                 }
             }
         }
-        // The exact form needs five quantities, the paper form eight.
-        let q = if self.paper {
-            eval_taylor::<L, A, true>(&self.p.geo, lx, ly)
-        } else {
-            eval_taylor::<L, A, false>(&self.p.geo, lx, ly)
+        // The exact form needs five quantities, the paper form eight. (Functions,
+        // not closures: a closure is compiled without the loop's target features.)
+        #[inline(always)]
+        fn taylor<L: Lane, A: MulAdd>(p: &Pack<L>, paper: bool, lx: L, ly: L) -> [L; NQ] {
+            if paper {
+                eval_taylor::<L, A, true>(&p.geo, lx, ly)
+            } else {
+                eval_taylor::<L, A, false>(&p.geo, lx, ly)
+            }
+        }
+        #[inline(always)]
+        fn cubic<L: Lane, A: MulAdd>(p: &Pack<L>, paper: bool, lx: L, ly: L) -> [L; NQ] {
+            if paper {
+                eval_geometry::<L, A, NQ>(&p.cubic, lx, ly)
+            } else {
+                eval_geometry::<L, A, 5>(&p.cubic, lx, ly)
+            }
+        }
+        let q = match self.mode {
+            GeoMode::Taylor => taylor::<L, A>(&self.p, self.paper, lx, ly),
+            GeoMode::Cubic => cubic::<L, A>(&self.p, self.paper, lx, ly),
+            GeoMode::Mixed => {
+                let t = taylor::<L, A>(&self.p, self.paper, lx, ly);
+                let c = cubic::<L, A>(&self.p, self.paper, lx, ly);
+                let mut q = t;
+                for i in 0..NQ {
+                    q[i] = L::select(self.p.is_cubic, c[i], t[i]);
+                }
+                q
+            }
         };
         let p = &self.p;
         let (sp, cp) = (q[0], q[1]);
@@ -1880,6 +1999,8 @@ fn pack<L: Lane>(lanes: &[FastNewmark]) -> Pack<L> {
         radius: L::splat(0.0),
         bt_lo: L::splat(0.0),
         geo: [[L::splat(0.0); NQ]; 6],
+        cubic: [[[L::splat(0.0); NQ]; NODES]; NODES],
+        is_cubic: L::M::no(),
     }
 }
 
@@ -2037,6 +2158,102 @@ mod tests {
                 sh.dline(s) - line
             );
         }
+    }
+
+    /// Runs `sims` of the paper (paper form) for `steps` steps of `dt` in the
+    /// kernel, as a batch of four and one by one: the final states and the
+    /// steps at which each turned to the cubics.
+    fn batch_and_single(
+        sims: [usize; 4],
+        dt: f64,
+        steps: u64,
+    ) -> [(Vec<State>, Vec<Option<u64>>); 2] {
+        use crate::integrate::{start, InitialCondition, Record};
+        let models: Vec<GearPairModel> = sims
+            .iter()
+            .map(|&s| GearPairModel::new(crate::presets::paper_system(s, MeshLaw::Paper)).unwrap())
+            .collect();
+        let settings = Settings {
+            dt,
+            duration: steps as f64 * dt,
+            record_every: 0,
+            ..Default::default()
+        };
+        let steppers: Vec<Stepper> = models.iter().map(|m| Stepper::new(m, &settings)).collect();
+        let begin: Vec<(State, Contact)> = models
+            .iter()
+            .zip(&steppers)
+            .map(|(m, st)| start(m, st, &InitialCondition::StaticEquilibrium).unwrap())
+            .collect();
+        let kernels: Vec<FastNewmark> = (0..4)
+            .map(|i| FastNewmark::new(&models[i], &settings, &steppers[i], &begin[i].0 .0).unwrap())
+            .collect();
+        let mut sinks: Vec<Vec<Record>> = vec![Vec::new(); 4];
+        let run = |lanes: &mut [FastNewmark], idx: &[usize], sinks: &mut [Vec<Record>]| {
+            let mut states: Vec<State> = idx.iter().map(|&i| begin[i].0).collect();
+            let mut io: Vec<LaneIo> = idx
+                .iter()
+                .zip(sinks.iter_mut())
+                .map(|(&i, sink)| LaneIo {
+                    stepper: &steppers[i],
+                    stats: Stats::default(),
+                    last: begin[i].1,
+                    sink,
+                    result: Ok(()),
+                    live: true,
+                    parked: false,
+                })
+                .collect();
+            if idx.len() == 4 {
+                run_lanes::<X4>(lanes, &mut io, &mut states, &settings, steps);
+            } else {
+                run_lanes::<f64>(lanes, &mut io, &mut states, &settings, steps);
+            }
+            for o in &io {
+                assert!(o.result.is_ok());
+            }
+            states
+        };
+        let mut batch = kernels.clone();
+        let states = run(&mut batch, &[0, 1, 2, 3], &mut sinks);
+        let from = batch.iter().map(|k| k.cubic_from).collect();
+        let mut one = (Vec::new(), Vec::new());
+        for i in 0..4 {
+            let mut lane = [kernels[i].clone()];
+            let st = run(&mut lane, &[i], &mut sinks[i..i + 1]);
+            one.0.push(st[0]);
+            one.1.push(lane[0].cubic_from);
+        }
+        [(states, from), one]
+    }
+
+    #[test]
+    fn fast_moving_states_turn_to_the_cubics_lane_by_lane() {
+        if !batches_available() {
+            return;
+        }
+        // At dt = 1e-7 the Taylor polynomials move every few steps: each
+        // simulation turns to the cubics, at its own step, the same in a
+        // batch as alone, and the batch's results equal the single runs' bit
+        // for bit through the steps where its lanes evaluate different
+        // polynomials.
+        let [(bs, bf), (ss, sf)] = batch_and_single([1, 4, 6, 7], 1e-7, 3000);
+        eprintln!("turned to the cubics at steps {bf:?}");
+        assert_eq!(bf, sf);
+        assert!(bf.iter().all(|f| f.is_some()), "{bf:?}");
+        assert!(
+            bf.iter().any(|f| f != &bf[0]),
+            "all at the same step: {bf:?}"
+        );
+        for (b, s) in bs.iter().zip(&ss) {
+            assert_eq!(b.0.map(f64::to_bits), s.0.map(f64::to_bits));
+            assert_eq!(b.1.map(f64::to_bits), s.1.map(f64::to_bits));
+            assert_eq!(b.2.map(f64::to_bits), s.2.map(f64::to_bits));
+        }
+        // At the paper's dt = 1e-9 they move one step in hundreds: none turns.
+        let [(_, bf), (_, sf)] = batch_and_single([1, 4, 6, 7], 1e-9, 30_000);
+        assert_eq!(bf, [None; 4]);
+        assert_eq!(sf, [None; 4]);
     }
 
     #[test]
