@@ -1067,14 +1067,16 @@ impl<L: Lane> Rotors<L> {
         self.index = m;
     }
 
-    /// (sin, cos) of each gear's Omega m dt + phase, as [`Rotor::at`].
+    /// (sin, cos) of each gear's Omega m dt + phase: the last step's turned by
+    /// Omega dt, recomputed exactly every RESYNC steps and after a jump.
     #[inline(always)]
-    fn at(&mut self, m: u64) -> ([L; 2], [L; 2]) {
+    fn at<A: MulAdd>(&mut self, m: u64) -> ([L; 2], [L; 2]) {
         if m == self.index + 1 && m % RESYNC != 0 {
             for i in 0..2 {
                 let (s, c) = (self.sin[i], self.cos[i]);
-                self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
-                self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
+                let (sc, ss) = (self.step_cos[i], self.step_sin[i]);
+                self.sin[i] = L::fma::<A>(s, sc, c * ss);
+                self.cos[i] = L::fma::<A>(c, sc, -(s * ss));
             }
             self.index = m;
         } else if m != self.index {
@@ -1300,7 +1302,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         out: &mut Scratch<L>,
     ) {
         let rotors = if self.unbalance {
-            Some(self.rotors.at(m))
+            Some(self.rotors.at::<A>(m))
         } else {
             None
         };
@@ -2258,10 +2260,15 @@ mod tests {
 
     #[test]
     fn rotor_follows_the_angle() {
+        rotor_follows_the_angle_by::<Separate>();
+        rotor_follows_the_angle_by::<Fused>();
+    }
+
+    fn rotor_follows_the_angle_by<A: MulAdd>() {
         let rotor = Rotor::new(628.3, 0.3, 1e-9);
         let mut r = Rotors::<f64>::of(&[[rotor, rotor]], 1e-9);
         for m in 1..=100_000u64 {
-            let (s, c) = r.at(m);
+            let (s, c) = r.at::<A>(m);
             let (s, c) = (s[1], c[1]);
             let (se, ce) = (628.3 * (m as f64 * 1e-9) + 0.3).sin_cos();
             // Each rotation adds at most about 2 ulp; the exact recomputation
@@ -2275,7 +2282,7 @@ mod tests {
             );
         }
         // A jump recomputes exactly.
-        let (s, _) = r.at(5_000_000);
+        let (s, _) = r.at::<A>(5_000_000);
         assert_eq!(s[0], (628.3 * (5_000_000f64 * 1e-9) + 0.3).sin());
     }
 }
