@@ -98,8 +98,33 @@ fn peak_memory_kib() -> Option<u64> {
         .ok()
 }
 
-/// Runs `geardyn bench`.
-pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
+/// Resets this process's peak resident memory (Linux: `/proc/self/clear_refs`),
+/// so that the next [`peak_memory_kib`] tells the peak of what runs in
+/// between; false where that is not possible.
+fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// One run of the paper's reproduction at its fixed dt = 1e-9 s on `threads`
+/// threads: wall time (s), steps, and the peak resident memory of the run
+/// (KiB; None where it cannot be told apart from the process's).
+fn reproduce_paper_dt(threads: usize) -> Result<(f64, u64, Option<u64>)> {
+    let opts = PaperOptions::default();
+    debug_assert!(opts.run.dt == 1e-9 && opts.run.adaptive.is_none());
+    let reset = reset_peak_memory();
+    let t = std::time::Instant::now();
+    let res = reproduce(&opts, threads, &[], |_, _| {});
+    let wall = t.elapsed().as_secs_f64();
+    let mut steps = 0;
+    for r in res {
+        steps += r?.stats.steps;
+    }
+    Ok((wall, steps, if reset { peak_memory_kib() } else { None }))
+}
+
+/// Runs `geardyn bench`; with `paper_dt`, also the paper's reproduction at its
+/// fixed dt on 1 and 2 threads.
+pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result<()> {
     let k = Kernel::Specialised;
     let paper = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, k)?;
     let exact = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, k)?;
@@ -140,7 +165,13 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         repro.push((threads, median(walls), steps_total));
     }
     let mem = peak_memory_kib();
-    let v = json!({
+    let mut fixed = Vec::new();
+    if paper_dt {
+        for threads in [1usize, 2] {
+            fixed.push((threads, reproduce_paper_dt(threads)?));
+        }
+    }
+    let mut v = json!({
         "machine": format!("{} logical cores", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
         "ns_per_step_paper_form": paper,
         "ns_per_step_exact_form": exact,
@@ -159,6 +190,13 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
         "reproduce_paper_adaptive": repro.iter().map(|(t, w, s)| json!({"threads": t, "wall_s": w, "steps": s})).collect::<Vec<_>>(),
         "peak_memory_kib": mem,
     });
+    if paper_dt {
+        v["reproduce_paper_dt_1e-9"] = fixed
+            .iter()
+            .map(|(t, (w, s, m))| json!({"threads": t, "wall_s": w, "steps": s, "peak_memory_kib": m}))
+            .collect::<Vec<_>>()
+            .into();
+    }
     if json_out {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -186,6 +224,10 @@ pub fn run(json_out: bool, steps: u64, repeats: usize) -> Result<()> {
                 "| peak memory of this process (MiB) | {:.1} |",
                 m as f64 / 1024.0
             );
+        }
+        for (t, (w, s, m)) in &fixed {
+            let m = m.map_or("-".to_string(), |m| format!("{:.1}", m as f64 / 1024.0));
+            println!("| reproduce paper at dt = 1e-9 s, {t} thread(s): wall s / steps / peak MiB | {w:.2} / {s} / {m} |");
         }
     }
     Ok(())

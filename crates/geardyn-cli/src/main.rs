@@ -92,7 +92,8 @@ enum Command {
     },
     /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
     /// exact forms, with and without unbalance), the cost of recording, and the
-    /// wall time of the default paper reproduction on 1 and 2 threads.
+    /// wall time of the default paper reproduction on 1 and 2 threads (with
+    /// `--paper-dt`, also at the paper's fixed dt = 1e-9).
     Bench {
         /// Print one JSON object (keys ns_per_step_paper_form, ns_per_step_exact_form, ...).
         #[arg(long)]
@@ -103,6 +104,11 @@ enum Command {
         /// Repeats (the median is reported).
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+        /// Also run the paper's reproduction at its fixed dt = 1e-9 s, once on 1
+        /// and once on 2 threads (wall time, steps, peak memory of each run;
+        /// about 80 s on a 2-core machine).
+        #[arg(long)]
+        paper_dt: bool,
     },
     /// Reproduce a published result: `geardyn reproduce paper` runs the founding
     /// paper's Table 2 and prints its Table 3 beside the paper's values.
@@ -312,7 +318,8 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             json,
             steps,
             repeats,
-        } => bench_cmd::run(json, steps, repeats),
+            paper_dt,
+        } => bench_cmd::run(json, steps, repeats, paper_dt),
         Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, slurm }), .. } => {
             sweep_cmd::plan(&config, &out, chunk, &slurm.options())
         }
