@@ -697,3 +697,37 @@ fn the_reference_kernel_can_be_chosen_and_agrees() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("kernel"), "{err}");
 }
+
+#[test]
+fn bench_json_has_the_step_costs() {
+    // A short measurement: the keys the speed issue names, and every per-step
+    // cost a finite positive number of nanoseconds.
+    let v = json(&geardyn(&[
+        "bench",
+        "--json",
+        "--steps",
+        "2000",
+        "--repeats",
+        "1",
+    ]));
+    for key in [
+        "ns_per_step_paper_form",
+        "ns_per_step_exact_form",
+        "ns_per_step_paper_form_unbalance",
+        "ns_per_step_exact_form_unbalance",
+        "ns_per_step_paper_form_reference_stepper",
+        "ns_per_step_exact_form_batch_of_4_sims_2_3_4_6",
+    ] {
+        let ns = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing: {v}"));
+        assert!(ns.is_finite() && ns > 0.0, "{key} = {ns}");
+    }
+    let runs = v["reproduce_paper_adaptive"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        assert!(r["steps"].as_u64().unwrap() > 100_000, "{r}");
+    }
+    // Without --paper-dt the fixed-step reproduction is not run.
+    assert!(v.get("reproduce_paper_dt_1e-9").is_none());
+}
