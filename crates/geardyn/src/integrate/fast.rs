@@ -154,9 +154,9 @@ fn chebyshev_monomials(values: &[f64; NODES]) -> [f64; NODES] {
 /// on the tensor grid of Chebyshev nodes of the square of half width
 /// [`GEO_HALF_WIDTH`] about (e_x,c, e_y,c); the terms of higher total degree of
 /// the tensor interpolant (below 1e-22 of the scale) are dropped. The loop
-/// does not evaluate them: it evaluates their Taylor polynomials of degree 1
-/// or 2 ([`Taylor`]) about a point of the square, valid on a small square
-/// about it.
+/// evaluates their Taylor polynomials of degree 2 about a point of the
+/// square, valid on a smaller square about it (the cubics themselves where
+/// those would move too often).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalGeometry {
     /// e_x at the centre of the square.
@@ -321,8 +321,8 @@ impl LocalGeometry {
 /// about a point (e_x,t, e_y,t) of its square, each within 1/16 ulp of what
 /// the quantity is added to of its cubic where |e_x - e_x,t| and
 /// |e_y - e_y,t| are at most `radius` (7.2e-8 for the paper's pair in the
-/// paper form, 14 nm of relative centre displacement): the loop's geometry, four multiply-adds per
-/// quantity.
+/// paper form, 14 nm of relative centre displacement): the loop's geometry,
+/// four multiply-adds per quantity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Taylor {
     ex: f64,
