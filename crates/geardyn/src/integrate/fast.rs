@@ -1594,6 +1594,16 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             v1[i] = L::fma::<A>(cg, x, v1[i]);
             a1[i] = a[i] + x;
         }
+        // The common step of a batch: every lane converged in the kernel at
+        // once. (Not for single runs, whose loop came out slower with it.)
+        if L::N > 1 && converged.and(it.ok).all() {
+            return StepOut {
+                drive: it.drive,
+                h: it.h,
+                iters: [1; 4],
+                ok: L::M::yes(),
+            };
+        }
         let mut drive = it.drive;
         let mut h = it.h;
         let mut n = 1u32;
