@@ -302,12 +302,7 @@ impl LocalGeometry {
             c[4][q] = k(1, 1) + 2.0 * a * k(2, 1) + 2.0 * b * k(1, 2);
             c[5][q] = k(0, 2) + a * k(1, 2) + 3.0 * b * k(0, 3);
         }
-        Some(Taylor {
-            ex,
-            ey,
-            radius: self.taylor_radius,
-            c,
-        })
+        Some(Taylor { ex, ey, c })
     }
 
     /// The quantities at (ex_c + dx, ey_c + dy), the multiply-adds done by `A`.
@@ -320,14 +315,13 @@ impl LocalGeometry {
 /// The Taylor polynomials of degree 2 of the cubics of a [`LocalGeometry`]
 /// about a point (e_x,t, e_y,t) of its square, each within 1/16 ulp of what
 /// the quantity is added to of its cubic where |e_x - e_x,t| and
-/// |e_y - e_y,t| are at most `radius` (7.2e-8 for the paper's pair in the
-/// paper form, 14 nm of relative centre displacement): the loop's geometry,
-/// four multiply-adds per quantity.
+/// |e_y - e_y,t| are at most the cubics' `taylor_radius` (7.2e-8 for the
+/// paper's pair in the paper form, 14 nm of relative centre displacement): the
+/// loop's geometry, four multiply-adds per quantity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Taylor {
     ex: f64,
     ey: f64,
-    radius: f64,
     /// c[j][q]: the coefficient of the j-th of 1, s, t, s^2, s t, t^2 of
     /// quantity q, with (s, t) = (e_x - e_x,t, e_y - e_y,t).
     c: [[f64; NQ]; 6],
@@ -1204,7 +1198,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             let t = &k.taylor;
             self.p.ex_t.put(l, t.ex);
             self.p.ey_t.put(l, t.ey);
-            self.p.radius.put(l, t.radius);
+            self.p.radius.put(l, k.geo.taylor_radius);
             for (pj, tj) in self.p.geo.iter_mut().zip(&t.c) {
                 for (pc, tc) in pj.iter_mut().zip(tj) {
                     pc.put(l, *tc);
