@@ -1,0 +1,96 @@
+//! What the vector operations of the batch kernel cost on this processor:
+//! throughput of 256-bit loads, broadcasts and stores, and the latency of a
+//! 256-bit store read back (a spill), of multiply-add, multiply and add, each
+//! from a loop of hand-written AVX instructions (x86-64 with AVX and FMA only).
+//! `cargo run --release -p geardyn --example machine_costs`.
+//!
+//! Times are in ns and in cycles, the cycle taken as a third of the measured
+//! latency of `vaddpd` (three cycles on the AMD Zen cores and recent Intel
+//! cores); the kernel's notes in docs/benchmarks.md quote its output.
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::asm;
+    use std::arch::x86_64::{_mm256_set1_pd, _mm256_setzero_pd};
+    use std::time::Instant;
+
+    /// Repetitions of each loop body; every body holds 16 units (instructions,
+    /// or the store and load of `spill`).
+    const N: u64 = 20_000_000;
+
+    /// Seconds per unit of `body`, run N times over a 64-byte aligned buffer.
+    fn per_instruction(body: unsafe fn(*mut f64, u64)) -> f64 {
+        #[repr(align(64))]
+        struct Buf([f64; 64]);
+        let mut buf = Buf([1.0; 64]);
+        let t = Instant::now();
+        // SAFETY: the bodies read and write within the first 256 bytes of
+        // `buf` and need AVX and FMA, checked by the caller.
+        unsafe { body(buf.0.as_mut_ptr(), N) };
+        t.elapsed().as_secs_f64() / (N as f64 * 16.0)
+    }
+
+    macro_rules! body {
+        ($name:ident, $ins:literal) => {
+            #[target_feature(enable = "avx,fma")]
+            unsafe fn $name(p: *mut f64, n: u64) {
+                // ymm0 the chain (1.0, so that no value becomes subnormal),
+                // ymm1 = 1.0 and ymm2 = 0.0 its other operands.
+                let mut x = _mm256_set1_pd(1.0);
+                let (one, zero) = (_mm256_set1_pd(1.0), _mm256_setzero_pd());
+                for _ in 0..n {
+                    asm!(
+                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
+                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
+                        "/* {p} */",
+                        p = in(reg) p,
+                        inout("ymm0") x,
+                        in("ymm1") one,
+                        in("ymm2") zero,
+                        options(nostack),
+                    );
+                }
+                std::hint::black_box(x);
+            }
+        };
+    }
+
+    body!(ymm_loads, "vmovapd ymm0, [{p}]");
+    body!(broadcasts, "vbroadcastsd ymm0, qword ptr [{p}]");
+    body!(ymm_stores, "vmovapd [{p} + 64], ymm1");
+    body!(spill, "vmovapd [{p} + 128], ymm0\nvmovapd ymm0, [{p} + 128]");
+    body!(fma_latency, "vfmadd231pd ymm0, ymm1, ymm2");
+    body!(mul_latency, "vmulpd ymm0, ymm0, ymm1");
+    body!(add_latency, "vaddpd ymm0, ymm0, ymm1");
+
+    pub fn main() {
+        if !(is_x86_feature_detected!("avx") && is_x86_feature_detected!("fma")) {
+            println!("this processor has no AVX and FMA: nothing to measure");
+            return;
+        }
+        let add = per_instruction(add_latency);
+        let cycle = add / 3.0;
+        let rows: [(&str, f64); 7] = [
+            ("256-bit load (throughput)", per_instruction(ymm_loads)),
+            ("broadcast of one f64 (throughput)", per_instruction(broadcasts)),
+            ("256-bit store (throughput)", per_instruction(ymm_stores)),
+            // (Its body's unit is a store and the load of what it stored.)
+            ("256-bit store read back (latency)", per_instruction(spill)),
+            ("vfmadd231pd (latency)", per_instruction(fma_latency)),
+            ("vmulpd (latency)", per_instruction(mul_latency)),
+            ("vaddpd (latency, the cycle's measure)", add),
+        ];
+        println!("{:40} {:>8} {:>8}", "operation", "ns", "cycles");
+        for (name, t) in rows {
+            println!("{name:40} {:8.3} {:8.2}", t * 1e9, t / cycle);
+        }
+        println!("(cycle = vaddpd latency / 3 = {:.3} ns)", cycle * 1e9);
+    }
+}
+
+fn main() {
+    #[cfg(target_arch = "x86_64")]
+    x86::main();
+    #[cfg(not(target_arch = "x86_64"))]
+    println!("the measurements are written for x86-64");
+}
