@@ -58,7 +58,10 @@ mod x86 {
     body!(ymm_loads, "vmovapd ymm0, [{p}]");
     body!(broadcasts, "vbroadcastsd ymm0, qword ptr [{p}]");
     body!(ymm_stores, "vmovapd [{p} + 64], ymm1");
-    body!(spill, "vmovapd [{p} + 128], ymm0\nvmovapd ymm0, [{p} + 128]");
+    body!(
+        spill,
+        "vmovapd [{p} + 128], ymm0\nvmovapd ymm0, [{p} + 128]"
+    );
     body!(fma_latency, "vfmadd231pd ymm0, ymm1, ymm2");
     body!(mul_latency, "vmulpd ymm0, ymm0, ymm1");
     body!(add_latency, "vaddpd ymm0, ymm0, ymm1");
@@ -72,7 +75,10 @@ mod x86 {
         let cycle = add / 3.0;
         let rows: [(&str, f64); 7] = [
             ("256-bit load (throughput)", per_instruction(ymm_loads)),
-            ("broadcast of one f64 (throughput)", per_instruction(broadcasts)),
+            (
+                "broadcast of one f64 (throughput)",
+                per_instruction(broadcasts),
+            ),
             ("256-bit store (throughput)", per_instruction(ymm_stores)),
             // (Its body's unit is a store and the load of what it stored.)
             ("256-bit store read back (latency)", per_instruction(spill)),
