@@ -4,9 +4,11 @@
 //! from a loop of hand-written AVX instructions (x86-64 with AVX and FMA only).
 //! `cargo run --release -p geardyn --example machine_costs`.
 //!
-//! Times are in ns and in cycles, the cycle taken as a third of the measured
-//! latency of `vaddpd` (three cycles on the AMD Zen cores and recent Intel
-//! cores); the kernel's notes in docs/benchmarks.md quote its output.
+//! Times are in ns and in cycles, the cycle taken as the measured latency of
+//! `vaddpd` divided by its latency in cycles: 3 unless given as the first
+//! argument (`-- 4` where an add takes four cycles). On this project's
+//! development machine (Zen 1) the multiply-add and the multiply then come out
+//! at 5.0 and 4.0 cycles. docs/benchmarks.md quotes its output.
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
@@ -71,8 +73,12 @@ mod x86 {
             println!("this processor has no AVX and FMA: nothing to measure");
             return;
         }
+        let add_cycles: f64 = std::env::args()
+            .nth(1)
+            .and_then(|a| a.parse().ok())
+            .unwrap_or(3.0);
         let add = per_instruction(add_latency);
-        let cycle = add / 3.0;
+        let cycle = add / add_cycles;
         let rows: [(&str, f64); 7] = [
             ("256-bit load (throughput)", per_instruction(ymm_loads)),
             (
@@ -90,7 +96,10 @@ mod x86 {
         for (name, t) in rows {
             println!("{name:40} {:8.3} {:8.2}", t * 1e9, t / cycle);
         }
-        println!("(cycle = vaddpd latency / 3 = {:.3} ns)", cycle * 1e9);
+        println!(
+            "(cycle = vaddpd latency / {add_cycles} = {:.3} ns)",
+            cycle * 1e9
+        );
     }
 }
 

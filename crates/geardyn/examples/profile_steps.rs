@@ -1,8 +1,9 @@
 //! Runs 20,000 Newmark steps (unless told otherwise) of the paper's simulation 1 (dt = 1e-9, exact form)
 //! for a profiler: `valgrind --tool=callgrind target/release/examples/profile_steps [paper|exact] [SIM]`
 //! (simulation 1 unless SIM is given); with a third argument `batch`, four copies
-//! of it as one batch, or the four simulations of a SIM such as `1,2,3,4`. The environment variable GEARDYN_PROFILE_DT sets the step
-//! (s) instead of 1e-9, GEARDYN_PROFILE_STEPS the number of steps.
+//! of it as one batch, or the four simulations of a SIM such as `1,2,3,4`.
+//! The environment variable GEARDYN_PROFILE_DT sets the step (s) instead of
+//! 1e-9, GEARDYN_PROFILE_STEPS the number of steps.
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
