@@ -138,6 +138,20 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
     let exact_batch = ns_per_step_batch([1, 5, 1, 5], MeshLaw::Exact, steps, repeats)?;
     let paper_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Paper, steps, repeats)?;
     let exact_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Exact, steps, repeats)?;
+    // The two batches of the reproduction at fixed steps on two threads.
+    let repro_batches = [[1, 2, 3, 4], [5, 6, 7, 8]];
+    let mut paper_repro_batch = [0.0; 2];
+    let mut exact_repro_batch = [0.0; 2];
+    for (i, sims) in repro_batches.iter().enumerate() {
+        paper_repro_batch[i] = ns_per_step_batch(*sims, MeshLaw::Paper, steps, repeats)?;
+        exact_repro_batch[i] = ns_per_step_batch(*sims, MeshLaw::Exact, steps, repeats)?;
+    }
+    // What those costs imply for the reproduction at dt = 1e-9 on two
+    // threads: the slower batch's steps (1.2499e8) of four simulations.
+    let fixed_run = PaperOptions::default().run;
+    let paper_dt_steps = (fixed_run.duration()? / fixed_run.dt).round();
+    let implied = |ns: [f64; 2]| paper_dt_steps * 4.0 * ns[0].max(ns[1]) * 1e-9;
+    let (paper_implied, exact_implied) = (implied(paper_repro_batch), implied(exact_repro_batch));
     let mut repro = Vec::new();
     for threads in [1usize, 2] {
         let opts = PaperOptions {
@@ -184,6 +198,12 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         "ns_per_step_exact_form_batch_of_4_sims_1_5_1_5": exact_batch,
         "ns_per_step_paper_form_batch_of_4_sims_2_3_4_6": paper_batch_unb,
         "ns_per_step_exact_form_batch_of_4_sims_2_3_4_6": exact_batch_unb,
+        "ns_per_step_paper_form_batch_of_4_sims_1_2_3_4": paper_repro_batch[0],
+        "ns_per_step_paper_form_batch_of_4_sims_5_6_7_8": paper_repro_batch[1],
+        "ns_per_step_exact_form_batch_of_4_sims_1_2_3_4": exact_repro_batch[0],
+        "ns_per_step_exact_form_batch_of_4_sims_5_6_7_8": exact_repro_batch[1],
+        "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_paper_form": paper_implied,
+        "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_exact_form": exact_implied,
         "recording_cost_ns_per_record": exact_rec - exact,
         "steps_per_measurement": steps,
         "repeats": repeats,
@@ -216,6 +236,15 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         println!("| ns per step and simulation, exact form, sims 1, 5, 1, 5 as one batch | {exact_batch:.1} |");
         println!("| ns per step and simulation, paper form, sims 2, 3, 4, 6 (unbalance) as one batch | {paper_batch_unb:.1} |");
         println!("| ns per step and simulation, exact form, sims 2, 3, 4, 6 (unbalance) as one batch | {exact_batch_unb:.1} |");
+        for (law, ns) in [("paper", paper_repro_batch), ("exact", exact_repro_batch)] {
+            println!(
+                "| ns per step and simulation, {law} form, the reproduction's batches 1-4 / 5-8 | {:.1} / {:.1} |",
+                ns[0], ns[1]
+            );
+        }
+        println!(
+            "| reproduce paper at dt = 1e-9 s on 2 threads, implied by the slower batch (s), paper / exact form | {paper_implied:.1} / {exact_implied:.1} |"
+        );
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
         }

@@ -717,12 +717,32 @@ fn bench_json_has_the_step_costs() {
         "ns_per_step_exact_form_unbalance",
         "ns_per_step_paper_form_reference_stepper",
         "ns_per_step_exact_form_batch_of_4_sims_2_3_4_6",
+        "ns_per_step_paper_form_batch_of_4_sims_1_2_3_4",
+        "ns_per_step_exact_form_batch_of_4_sims_5_6_7_8",
     ] {
         let ns = v[key]
             .as_f64()
             .unwrap_or_else(|| panic!("{key} missing: {v}"));
         assert!(ns.is_finite() && ns > 0.0, "{key} = {ns}");
     }
+    // The reproduction's time at dt = 1e-9 implied by its slower batch: its
+    // steps (0.125 s less one sample interval of 1e-5 s: 1.2499e8) of four
+    // simulations.
+    let slower = v["ns_per_step_paper_form_batch_of_4_sims_1_2_3_4"]
+        .as_f64()
+        .unwrap()
+        .max(
+            v["ns_per_step_paper_form_batch_of_4_sims_5_6_7_8"]
+                .as_f64()
+                .unwrap(),
+        );
+    let implied = v["reproduce_paper_dt_1e-9_2_threads_implied_wall_s_paper_form"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (implied - 1.2499e8 * 4.0 * slower * 1e-9).abs() <= 1e-9 * implied,
+        "{v}"
+    );
     let runs = v["reproduce_paper_adaptive"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     for r in runs {

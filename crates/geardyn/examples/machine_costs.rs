@@ -2,7 +2,10 @@
 //! throughput of 256-bit loads, broadcasts and stores, and the latency of a
 //! 256-bit store read back (a spill), of multiply-add, multiply and add, each
 //! from a loop of hand-written AVX instructions (x86-64 with AVX and FMA only).
-//! `cargo run --release -p geardyn --example machine_costs`.
+//! `cargo run --release -p geardyn --example machine_costs`. Last, how far
+//! ahead of a waiting chain the core finds independent work: ten dependent
+//! multiply-adds (50 cycles) with 120 independent 256-bit operations placed
+//! after the chain in program order or spread between its links.
 //!
 //! Times are in ns and in cycles, the cycle taken as the measured latency of
 //! `vaddpd` divided by its latency in cycles: 3 unless given as the first
@@ -64,9 +67,86 @@ mod x86 {
         spill,
         "vmovapd [{p} + 128], ymm0\nvmovapd ymm0, [{p} + 128]"
     );
+    body!(
+        store_and_load,
+        "vmovapd [{p} + 64], ymm1\nvmovapd ymm0, [{p} + 192]"
+    );
+    body!(
+        store_and_two_loads,
+        "vmovapd [{p} + 64], ymm1\nvmovapd ymm0, [{p} + 192]\nvmovapd ymm0, [{p} + 224]"
+    );
     body!(fma_latency, "vfmadd231pd ymm0, ymm1, ymm2");
     body!(mul_latency, "vmulpd ymm0, ymm0, ymm1");
     body!(add_latency, "vaddpd ymm0, ymm0, ymm1");
+
+    // How far ahead of a waiting instruction the core finds work: a chain of
+    // ten dependent multiply-adds (ymm0, 50 cycles) and 120 independent
+    // 256-bit adds, multiplies and logic operations, either all after the
+    // chain in program order or spread between its links (12 after each).
+    macro_rules! six {
+        () => {
+            concat!(
+                "vaddpd ymm3, ymm1, ymm2\n",
+                "vmulpd ymm4, ymm1, ymm2\n",
+                "vandpd ymm5, ymm1, ymm2\n",
+                "vaddpd ymm6, ymm1, ymm2\n",
+                "vmulpd ymm7, ymm1, ymm2\n",
+                "vorpd ymm8, ymm1, ymm2\n"
+            )
+        };
+    }
+    macro_rules! link {
+        () => {
+            "vfmadd231pd ymm0, ymm1, ymm2\n"
+        };
+    }
+    macro_rules! overlap {
+        ($name:ident, $($part:expr),+) => {
+            #[target_feature(enable = "avx,fma")]
+            unsafe fn $name(n: u64) {
+                let mut x = _mm256_set1_pd(1.0);
+                let (one, zero) = (_mm256_set1_pd(1.0), _mm256_setzero_pd());
+                for _ in 0..n {
+                    asm!(
+                        $($part),+,
+                        inout("ymm0") x,
+                        in("ymm1") one,
+                        in("ymm2") zero,
+                        out("ymm3") _, out("ymm4") _, out("ymm5") _,
+                        out("ymm6") _, out("ymm7") _, out("ymm8") _,
+                        options(nostack, nomem),
+                    );
+                }
+                std::hint::black_box(x);
+            }
+        };
+    }
+    overlap!(
+        chain_then_independent,
+        concat!(link!(), link!(), link!(), link!(), link!()),
+        concat!(link!(), link!(), link!(), link!(), link!()),
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!())
+    );
+    overlap!(
+        chain_spread,
+        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
+        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
+        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
+        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
+        concat!(link!(), six!(), six!(), link!(), six!(), six!())
+    );
+
+    /// Seconds per run of an `overlap!` body.
+    fn per_body(body: unsafe fn(u64)) -> f64 {
+        let n = 2_000_000;
+        let t = Instant::now();
+        // SAFETY: register-only AVX and FMA instructions, checked by the caller.
+        unsafe { body(n) };
+        t.elapsed().as_secs_f64() / n as f64
+    }
 
     pub fn main() {
         if !(is_x86_feature_detected!("avx") && is_x86_feature_detected!("fma")) {
@@ -79,7 +159,7 @@ mod x86 {
             .unwrap_or(3.0);
         let add = per_instruction(add_latency);
         let cycle = add / add_cycles;
-        let rows: [(&str, f64); 7] = [
+        let rows: [(&str, f64); 9] = [
             ("256-bit load (throughput)", per_instruction(ymm_loads)),
             (
                 "broadcast of one f64 (throughput)",
@@ -88,6 +168,15 @@ mod x86 {
             ("256-bit store (throughput)", per_instruction(ymm_stores)),
             // (Its body's unit is a store and the load of what it stored.)
             ("256-bit store read back (latency)", per_instruction(spill)),
+            // (Units of a store beside one or two loads of other addresses.)
+            (
+                "256-bit store and load (throughput)",
+                per_instruction(store_and_load),
+            ),
+            (
+                "256-bit store and two loads (throughput)",
+                per_instruction(store_and_two_loads),
+            ),
             ("vfmadd231pd (latency)", per_instruction(fma_latency)),
             ("vmulpd (latency)", per_instruction(mul_latency)),
             ("vaddpd (latency, the cycle's measure)", add),
@@ -100,6 +189,19 @@ mod x86 {
             "(cycle = vaddpd latency / {add_cycles} = {:.3} ns)",
             cycle * 1e9
         );
+        println!(
+            "\n{:62} {:>8}",
+            "10 dependent multiply-adds and 120 independent ops", "cycles"
+        );
+        for (name, body) in [
+            (
+                "the independent ops after the chain",
+                chain_then_independent as unsafe fn(u64),
+            ),
+            ("the independent ops spread between its links", chain_spread),
+        ] {
+            println!("{name:62} {:8.1}", per_body(body) / cycle);
+        }
     }
 }
 

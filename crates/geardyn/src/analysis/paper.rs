@@ -159,6 +159,13 @@ impl RecordSink for Samples {
 }
 
 impl SpectralRun {
+    /// The time the run integrates (s): from t = 0 to the last sample of the
+    /// window (0.125 s for the paper's run), or why the settings are invalid.
+    pub fn duration(&self) -> Result<f64> {
+        let (_, first, n) = self.validate()?;
+        Ok((first as f64 + n as f64 - 1.0) * self.sample_interval)
+    }
+
     fn validate(&self) -> Result<(u64, u64, usize)> {
         let every = if self.adaptive.is_some() {
             1.0
@@ -242,11 +249,10 @@ pub fn run_and_analyse_batch(
     run: &SpectralRun,
     references: &[[f64; 4]],
 ) -> Vec<Result<Analysed>> {
-    let (every, first, n) = match run.validate() {
-        Ok(x) => x,
+    let (every, first, n, duration) = match run.validate().and_then(|v| Ok((v, run.duration()?))) {
+        Ok(((every, first, n), duration)) => (every, first, n, duration),
         Err(e) => return models.iter().map(|_| Err(e.clone())).collect(),
     };
-    let duration = (first as f64 + n as f64 - 1.0) * run.sample_interval;
     let settings = match run.adaptive {
         None => Settings {
             dt: run.dt,
