@@ -131,6 +131,18 @@ mod x86 {
         concat!(six!(), six!(), six!(), six!(), six!())
     );
     overlap!(
+        independent_only,
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!()),
+        concat!(six!(), six!(), six!(), six!(), six!())
+    );
+    overlap!(
+        chain_only,
+        concat!(link!(), link!(), link!(), link!(), link!()),
+        concat!(link!(), link!(), link!(), link!(), link!())
+    );
+    overlap!(
         chain_spread,
         concat!(link!(), six!(), six!(), link!(), six!(), six!()),
         concat!(link!(), six!(), six!(), link!(), six!(), six!()),
@@ -194,9 +206,11 @@ mod x86 {
             "10 dependent multiply-adds and 120 independent ops", "cycles"
         );
         for (name, body) in [
+            ("the chain alone", chain_only as unsafe fn(u64)),
+            ("the independent ops alone", independent_only),
             (
                 "the independent ops after the chain",
-                chain_then_independent as unsafe fn(u64),
+                chain_then_independent,
             ),
             ("the independent ops spread between its links", chain_spread),
         ] {
