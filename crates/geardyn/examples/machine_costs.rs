@@ -121,34 +121,41 @@ mod x86 {
             }
         };
     }
+    // Five links of the chain, thirty independent operations, and two links
+    // with twelve independent operations after each.
+    macro_rules! links5 {
+        () => {
+            concat!(link!(), link!(), link!(), link!(), link!())
+        };
+    }
+    macro_rules! thirty {
+        () => {
+            concat!(six!(), six!(), six!(), six!(), six!())
+        };
+    }
+    macro_rules! spread2 {
+        () => {
+            concat!(link!(), six!(), six!(), link!(), six!(), six!())
+        };
+    }
     overlap!(
         chain_then_independent,
-        concat!(link!(), link!(), link!(), link!(), link!()),
-        concat!(link!(), link!(), link!(), link!(), link!()),
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!())
+        links5!(),
+        links5!(),
+        thirty!(),
+        thirty!(),
+        thirty!(),
+        thirty!()
     );
-    overlap!(
-        independent_only,
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!()),
-        concat!(six!(), six!(), six!(), six!(), six!())
-    );
-    overlap!(
-        chain_only,
-        concat!(link!(), link!(), link!(), link!(), link!()),
-        concat!(link!(), link!(), link!(), link!(), link!())
-    );
+    overlap!(independent_only, thirty!(), thirty!(), thirty!(), thirty!());
+    overlap!(chain_only, links5!(), links5!());
     overlap!(
         chain_spread,
-        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
-        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
-        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
-        concat!(link!(), six!(), six!(), link!(), six!(), six!()),
-        concat!(link!(), six!(), six!(), link!(), six!(), six!())
+        spread2!(),
+        spread2!(),
+        spread2!(),
+        spread2!(),
+        spread2!()
     );
 
     /// Seconds per run of an `overlap!` body.
