@@ -160,10 +160,17 @@ impl RecordSink for Samples {
 
 impl SpectralRun {
     /// The time the run integrates (s): from t = 0 to the last sample of the
-    /// window (0.125 s for the paper's run), or why the settings are invalid.
+    /// window (0.12499 s for the paper's run, whose 12,500 samples lie 1e-5 s
+    /// apart from t = 0), or why the settings are invalid.
     pub fn duration(&self) -> Result<f64> {
         let (_, first, n) = self.validate()?;
-        Ok((first as f64 + n as f64 - 1.0) * self.sample_interval)
+        Ok(self.duration_of(first, n))
+    }
+
+    /// [`SpectralRun::duration`] from the index of the window's first sample
+    /// and the number of samples.
+    fn duration_of(&self, first: u64, n: usize) -> f64 {
+        (first as f64 + n as f64 - 1.0) * self.sample_interval
     }
 
     fn validate(&self) -> Result<(u64, u64, usize)> {
@@ -249,10 +256,11 @@ pub fn run_and_analyse_batch(
     run: &SpectralRun,
     references: &[[f64; 4]],
 ) -> Vec<Result<Analysed>> {
-    let (every, first, n, duration) = match run.validate().and_then(|v| Ok((v, run.duration()?))) {
-        Ok(((every, first, n), duration)) => (every, first, n, duration),
+    let (every, first, n) = match run.validate() {
+        Ok(x) => x,
         Err(e) => return models.iter().map(|_| Err(e.clone())).collect(),
     };
+    let duration = run.duration_of(first, n);
     let settings = match run.adaptive {
         None => Settings {
             dt: run.dt,
@@ -477,4 +485,28 @@ fn run_cases(sims: &[usize], opts: &PaperOptions, keep: &[usize]) -> Vec<Result<
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_run_integrates_to_its_last_sample() {
+        // 12,500 samples 1e-5 s apart from t = 0: the last at 0.12499 s.
+        let run = SpectralRun::default();
+        assert!((run.duration().unwrap() - 0.12499).abs() < 1e-15);
+        // Skipping 0.01 s moves the window, and the end, by as much.
+        let skipped = SpectralRun {
+            skip: 0.01,
+            ..SpectralRun::default()
+        };
+        assert!((skipped.duration().unwrap() - 0.13499).abs() < 1e-15);
+        // A sample interval that is no whole multiple of dt is refused.
+        let bad = SpectralRun {
+            sample_interval: 1.5e-9,
+            ..SpectralRun::default()
+        };
+        assert!(bad.duration().is_err());
+    }
 }
