@@ -1,7 +1,7 @@
 //! `geardyn bench`: the cost of a step, of recording, and of the paper reproduction.
 
 use anyhow::Result;
-use geardyn::analysis::paper::{reproduce, PaperOptions, SpectralRun};
+use geardyn::analysis::paper::{fixed_step_batches, reproduce, PaperOptions, SpectralRun};
 use geardyn::integrate::{
     simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
     RecordSink, Settings,
@@ -53,7 +53,7 @@ fn ns_per_step(
 /// Median ns per step and simulation of the paper's simulations `sims` (four
 /// of them) stepped together by `simulate_batch` (`steps` steps each,
 /// dt = 1e-9, one thread).
-fn ns_per_step_batch(sims: [usize; 4], law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
+fn ns_per_step_batch(sims: &[usize], law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
     let models = sims
         .iter()
         .map(|&sim| GearPairModel::new(paper_system(sim, law)))
@@ -76,14 +76,14 @@ fn ns_per_step_batch(sims: [usize; 4], law: MeshLaw, steps: u64, repeats: usize)
     };
     let mut times = Vec::new();
     for _ in 0..repeats {
-        let mut sinks = [Null, Null, Null, Null];
+        let mut sinks: Vec<Null> = sims.iter().map(|_| Null).collect();
         let mut dyn_sinks: Vec<&mut dyn RecordSink> =
             sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
         let t = std::time::Instant::now();
         for r in simulate_batch(&refs, &s, &ics, &mut dyn_sinks) {
             r?;
         }
-        times.push(t.elapsed().as_secs_f64() / (4 * steps) as f64 * 1e9);
+        times.push(t.elapsed().as_secs_f64() / (sims.len() as u64 * steps) as f64 * 1e9);
     }
     Ok(median(times))
 }
@@ -134,24 +134,35 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
     let r = Kernel::Reference;
     let paper_ref = ns_per_step(1, MeshLaw::Paper, steps, 0, repeats, r)?;
     let exact_ref = ns_per_step(1, MeshLaw::Exact, steps, 0, repeats, r)?;
-    let paper_batch = ns_per_step_batch([1, 5, 1, 5], MeshLaw::Paper, steps, repeats)?;
-    let exact_batch = ns_per_step_batch([1, 5, 1, 5], MeshLaw::Exact, steps, repeats)?;
-    let paper_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Paper, steps, repeats)?;
-    let exact_batch_unb = ns_per_step_batch([2, 3, 4, 6], MeshLaw::Exact, steps, repeats)?;
-    // The two batches of the reproduction at fixed steps on two threads.
-    let repro_batches = [[1, 2, 3, 4], [5, 6, 7, 8]];
-    let mut paper_repro_batch = [0.0; 2];
-    let mut exact_repro_batch = [0.0; 2];
-    for (i, sims) in repro_batches.iter().enumerate() {
-        paper_repro_batch[i] = ns_per_step_batch(*sims, MeshLaw::Paper, steps, repeats)?;
-        exact_repro_batch[i] = ns_per_step_batch(*sims, MeshLaw::Exact, steps, repeats)?;
+    let paper_batch = ns_per_step_batch(&[1, 5, 1, 5], MeshLaw::Paper, steps, repeats)?;
+    let exact_batch = ns_per_step_batch(&[1, 5, 1, 5], MeshLaw::Exact, steps, repeats)?;
+    let paper_batch_unb = ns_per_step_batch(&[2, 3, 4, 6], MeshLaw::Paper, steps, repeats)?;
+    let exact_batch_unb = ns_per_step_batch(&[2, 3, 4, 6], MeshLaw::Exact, steps, repeats)?;
+    // The batches of the reproduction at fixed steps on two threads (1-4, 5-8).
+    let repro_batches = fixed_step_batches(2);
+    let mut paper_repro_batch = Vec::new();
+    let mut exact_repro_batch = Vec::new();
+    for sims in &repro_batches {
+        paper_repro_batch.push(ns_per_step_batch(sims, MeshLaw::Paper, steps, repeats)?);
+        exact_repro_batch.push(ns_per_step_batch(sims, MeshLaw::Exact, steps, repeats)?);
     }
     // What those costs imply for the reproduction at dt = 1e-9 on two
-    // threads: the slower batch's steps (1.2499e8) of four simulations.
+    // threads: the slowest batch's steps (1.2499e8) of its simulations.
     let fixed_run = PaperOptions::default().run;
     let paper_dt_steps = (fixed_run.duration()? / fixed_run.dt).round();
-    let implied = |ns: [f64; 2]| paper_dt_steps * 4.0 * ns[0].max(ns[1]) * 1e-9;
-    let (paper_implied, exact_implied) = (implied(paper_repro_batch), implied(exact_repro_batch));
+    let implied = |ns: &[f64]| {
+        let batch_s = repro_batches.iter().zip(ns);
+        batch_s.fold(0.0f64, |w, (b, ns)| {
+            w.max(paper_dt_steps * b.len() as f64 * ns * 1e-9)
+        })
+    };
+    let (paper_implied, exact_implied) = (implied(&paper_repro_batch), implied(&exact_repro_batch));
+    let sims_key = |b: &[usize]| {
+        b.iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+            .join("_")
+    };
     let mut repro = Vec::new();
     for threads in [1usize, 2] {
         let opts = PaperOptions {
@@ -198,10 +209,6 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         "ns_per_step_exact_form_batch_of_4_sims_1_5_1_5": exact_batch,
         "ns_per_step_paper_form_batch_of_4_sims_2_3_4_6": paper_batch_unb,
         "ns_per_step_exact_form_batch_of_4_sims_2_3_4_6": exact_batch_unb,
-        "ns_per_step_paper_form_batch_of_4_sims_1_2_3_4": paper_repro_batch[0],
-        "ns_per_step_paper_form_batch_of_4_sims_5_6_7_8": paper_repro_batch[1],
-        "ns_per_step_exact_form_batch_of_4_sims_1_2_3_4": exact_repro_batch[0],
-        "ns_per_step_exact_form_batch_of_4_sims_5_6_7_8": exact_repro_batch[1],
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_paper_form": paper_implied,
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_exact_form": exact_implied,
         "recording_cost_ns_per_record": exact_rec - exact,
@@ -210,6 +217,12 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         "reproduce_paper_adaptive": repro.iter().map(|(t, w, s)| json!({"threads": t, "wall_s": w, "steps": s})).collect::<Vec<_>>(),
         "peak_memory_kib": mem,
     });
+    for (i, b) in repro_batches.iter().enumerate() {
+        let n = b.len();
+        let k = sims_key(b);
+        v[format!("ns_per_step_paper_form_batch_of_{n}_sims_{k}")] = paper_repro_batch[i].into();
+        v[format!("ns_per_step_exact_form_batch_of_{n}_sims_{k}")] = exact_repro_batch[i].into();
+    }
     if paper_dt {
         v["reproduce_paper_dt_1e-9"] = fixed
             .iter()
@@ -236,11 +249,13 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         println!("| ns per step and simulation, exact form, sims 1, 5, 1, 5 as one batch | {exact_batch:.1} |");
         println!("| ns per step and simulation, paper form, sims 2, 3, 4, 6 (unbalance) as one batch | {paper_batch_unb:.1} |");
         println!("| ns per step and simulation, exact form, sims 2, 3, 4, 6 (unbalance) as one batch | {exact_batch_unb:.1} |");
-        for (law, ns) in [("paper", paper_repro_batch), ("exact", exact_repro_batch)] {
-            println!(
-                "| ns per step and simulation, {law} form, the reproduction's batches 1-4 / 5-8 | {:.1} / {:.1} |",
-                ns[0], ns[1]
-            );
+        for (law, ns) in [("paper", &paper_repro_batch), ("exact", &exact_repro_batch)] {
+            for (b, ns) in repro_batches.iter().zip(ns) {
+                println!(
+                    "| ns per step and simulation, {law} form, the reproduction's batch {} | {ns:.1} |",
+                    sims_key(b).replace('_', ", ")
+                );
+            }
         }
         println!(
             "| reproduce paper at dt = 1e-9 s on 2 threads, implied by the slower batch (s), paper / exact form | {paper_implied:.1} / {exact_implied:.1} |"

@@ -407,20 +407,11 @@ pub fn reproduce(
     keep: &[usize],
     on_done: impl Fn(usize, &Result<CaseResult>) + Sync,
 ) -> Vec<Result<CaseResult>> {
-    let (_, cases) = table_2_design();
-    // Fixed steps: up to four simulations per batch, as many batches as
-    // threads (a batch's results equal the one-by-one results bit for bit, so
-    // the grouping does not change the table).
-    let per_batch = if opts.run.adaptive.is_none() {
-        super::doe::cases_per_batch(cases.len(), threads)
+    let groups = if opts.run.adaptive.is_none() {
+        fixed_step_batches(threads)
     } else {
-        1
+        (1..=table_2_design().1.len()).map(|s| vec![s]).collect()
     };
-    let groups: Vec<Vec<usize>> = (1..=cases.len())
-        .collect::<Vec<_>>()
-        .chunks(per_batch)
-        .map(|c| c.to_vec())
-        .collect();
     let group_cases = numbered(groups.len());
     let results = run_parallel(
         &group_cases,
@@ -438,6 +429,20 @@ pub fn reproduce(
     results
         .into_iter()
         .flat_map(|r| r.unwrap_or_default())
+        .collect()
+}
+
+/// How [`reproduce`] groups the paper's simulations (1 to 8) at fixed steps on
+/// `threads` threads (0: all cores): up to four per batch, as many batches as
+/// threads (a batch's results equal the one-by-one results bit for bit, so
+/// the grouping does not change the table). On two threads: 1-4 and 5-8.
+pub fn fixed_step_batches(threads: usize) -> Vec<Vec<usize>> {
+    let cases = table_2_design().1.len();
+    let per_batch = super::doe::cases_per_batch(cases, threads);
+    (1..=cases)
+        .collect::<Vec<_>>()
+        .chunks(per_batch)
+        .map(|c| c.to_vec())
         .collect()
 }
 
@@ -508,5 +513,14 @@ mod tests {
             ..SpectralRun::default()
         };
         assert!(bad.duration().is_err());
+    }
+
+    #[test]
+    fn two_threads_step_the_paper_in_two_batches_of_four() {
+        assert_eq!(
+            fixed_step_batches(2),
+            vec![vec![1, 2, 3, 4], vec![5, 6, 7, 8]]
+        );
+        assert_eq!(fixed_step_batches(8).len(), 8);
     }
 }
