@@ -50,8 +50,8 @@ fn ns_per_step(
     Ok(median(times))
 }
 
-/// Median ns per step and simulation of the paper's simulations `sims` (four
-/// of them) stepped together by `simulate_batch` (`steps` steps each,
+/// Median ns per step and simulation of the paper's simulations `sims` (up to
+/// four) stepped together by `simulate_batch` (`steps` steps each,
 /// dt = 1e-9, one thread).
 fn ns_per_step_batch(sims: &[usize], law: MeshLaw, steps: u64, repeats: usize) -> Result<f64> {
     let models = sims
