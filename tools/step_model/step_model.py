@@ -10,6 +10,20 @@ only; needs valgrind, objdump and Python 3.
   step_model.py simulate TRACE                cycles a step in the model
   step_model.py reschedule TRACE              the same for a list schedule of
                                               the step, longest chains first
+  step_model.py chain TRACE                   the dependent chain from one step
+                                              to the next (register and
+                                              store-to-load dependences, no
+                                              limit on the window) and the
+                                              instructions on it
+  step_model.py forwarding TRACE              loads that read what two stores
+                                              wrote, or part of a wider store
+                                              from another address (the store
+                                              queue may not forward them)
+
+SIMS `single` traces the single-run copy of the kernel (simulation 1 alone)
+instead of a batch. FMA_LAT and MUL_LAT set the multiply-add and multiply
+latencies of `chain` (default 5 and 4, the first machine's Zen 1; 4 and 3 on
+a Zen 3).
 
 BINARY is target/release/examples/profile_steps (built with debug info, as the
 release profile does). The trace follows, from the most executed instruction
@@ -36,9 +50,11 @@ STEPS = 20000
 def trace(binary, out, law='paper', sims='1,2,3,4'):
     cg = out + '.callgrind'
     env = dict(os.environ, GEARDYN_PROFILE_STEPS=str(STEPS))
+    single = sims == 'single'
+    args = [law, '1'] if single else [law, sims, 'batch']
     subprocess.run(['valgrind', '--tool=callgrind', '--dump-instr=yes',
                     "--toggle-collect=*run_lanes_fma*", f'--callgrind-out-file={cg}',
-                    binary, law, sims, 'batch'], env=env, check=True,
+                    binary, *args], env=env, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     counts = collections.Counter()
     instr = line = 0
@@ -65,11 +81,13 @@ def trace(binary, out, law='paper', sims='1,2,3,4'):
             in_calls = False
             continue
         counts[instr] += int(parts[2])
-    # The batch copy: the larger of the run_lanes_fma symbols.
+    # The batch copy is the larger of the run_lanes_fma symbols, the single
+    # copy the smaller.
     syms = [l.split() for l in subprocess.run(['nm', '-S', binary], capture_output=True,
                                                text=True).stdout.splitlines()]
-    lo, size = max(((int(s[0], 16), int(s[1], 16)) for s in syms
-                    if len(s) == 4 and 'run_lanes_fma' in s[3]), key=lambda x: x[1])
+    pick = min if single else max
+    lo, size = pick(((int(s[0], 16), int(s[1], 16)) for s in syms
+                     if len(s) == 4 and 'run_lanes_fma' in s[3]), key=lambda x: x[1])
     dis = subprocess.run(['objdump', '-d', '--no-show-raw-insn', f'--start-address={lo}',
                           f'--stop-address={lo + size}', binary],
                          capture_output=True, text=True).stdout
@@ -371,6 +389,111 @@ def reschedule(prog):
     print(f'list schedule, longest chains first: {run(renamed(prog, order)):.0f} cycles')
 
 
+ZERO_IDIOMS = ('vxorpd', 'vxorps', 'vpxor', 'xor')
+
+
+def chain_lat(op):
+    """Latency for `chain`: lat(), with FMA_LAT and MUL_LAT from the environment."""
+    if re.match(r'vf(n)?m(add|sub)', op):
+        return int(os.environ.get('FMA_LAT', '5'))
+    if op.startswith('vmul'):
+        return int(os.environ.get('MUL_LAT', '4'))
+    return lat(op)
+
+
+def chain(path, steps=6):
+    """The loop-carried dependent chain of a traced step: the program repeated
+    `steps` times with each instruction finishing as soon as its register
+    sources are ready (a store read back 7 cycles after its data, another load
+    after 5), no limit on the window or the units. Prints the cycles between
+    the ends of successive steps and the chain through the second-last step."""
+    lines = read_trace(path)
+    prog = parse(lines)
+    fin, why = {}, {}
+    reg, mem = {}, {}
+    ends = []
+    for it in range(steps):
+        for i, ins in enumerate(prog):
+            srcs = ins['src']
+            if ins['op'] in ZERO_IDIOMS and len(srcs) >= 2 and len(set(srcs)) == 1:
+                srcs = []
+            t, by = 0, None
+            for r in srcs:
+                if r in reg and fin[reg[r]] > t:
+                    t, by = fin[reg[r]], reg[r]
+            own = 0 if ins['store'] else chain_lat(ins['op'])
+            if ins['load']:
+                if ins['mem'] in mem and fin[mem[ins['mem']]] + 7 > t:
+                    t, by = fin[mem[ins['mem']]] + 7, mem[ins['mem']]
+                else:
+                    own += 5
+            fin[(it, i)] = t + own
+            why[(it, i)] = by
+            for d in ins['dst']:
+                reg[d] = (it, i)
+            if ins['store']:
+                mem[ins['mem']] = (it, i)
+        ends.append(max(fin[(it, i)] for i in range(len(prog))))
+    d = [ends[i] - ends[i - 1] for i in range(1, steps)]
+    print(f'{len(prog)} instructions a step; cycles between the ends of successive steps: {d}')
+    k = max(((steps - 1, i) for i in range(len(prog))), key=lambda k: fin[k])
+    on = []
+    while k is not None:
+        on.append(k)
+        k = why[k]
+    for k in reversed(on):
+        if k[0] == steps - 2:
+            print(f'{fin[k]:5d}  {lines[k[1]]}')
+
+
+def width(op, args):
+    """Bytes an instruction reads or writes in memory (x86-64, AT&T syntax)."""
+    if 'ymm' in args:
+        return 32
+    if re.match(r'v?(mov|broadcast)(sd|q|ddup)$', op) or op.endswith('sd') or \
+            op.startswith('vbroadcastsd'):
+        return 8
+    if op.endswith('ss') or op in ('movl', 'vmovd', 'movd'):
+        return 4
+    if 'xmm' in args:
+        return 16
+    if op.startswith('movzb') or op.startswith('movsb') or re.search(r'%(\w+l|[a-d]l)\b', args):
+        return 1
+    if re.search(r'%e\w\w\b|%r\d+d\b', args):
+        return 4
+    return 8
+
+
+def forwarding(path):
+    """Loads of a step (the trace run twice, so that a load sees the stores of
+    the step before) that read bytes of more than one store, or a part of one
+    wider store that starts elsewhere."""
+    lines = read_trace(path)
+    owner = {}
+    found = 0
+    for rep in range(2):
+        for idx, l in enumerate(lines):
+            op, _, args = l.partition(' ')
+            args = args.strip()
+            m = re.search(r'(-?0x[0-9a-f]+|-?\d+)?\((%\w+)((?:,%\w+)?(?:,\d)?)\)', args)
+            if not m or op.startswith(('lea', 'nop', 'prefetch')):
+                continue
+            off = int(m.group(1), 0) if m.group(1) else 0
+            base = m.group(2) + m.group(3)
+            w = width(op, args)
+            ops = operands(args)
+            if op.startswith(('vmov', 'mov')) and '(' in ops[-1]:
+                for b in range(off, off + w):
+                    owner[(base, b)] = (idx, off, w)
+                continue
+            src = {owner[(base, b)] for b in range(off, off + w) if (base, b) in owner}
+            if rep == 1 and src and (len(src) > 1 or any(o != off for _, o, _ in src)):
+                found += 1
+                print(f'{l}\n    reads what {len(src)} store(s) wrote: ' +
+                      '; '.join(lines[i] for i, _, _ in sorted(src)))
+    print(f'{found} loads the store queue may not forward')
+
+
 if __name__ == '__main__':
     if len(sys.argv) < 3:
         sys.exit(__doc__)
@@ -383,5 +506,9 @@ if __name__ == '__main__':
         print(f'{run(parse(read_trace(sys.argv[2]))):.0f} cycles a step')
     elif cmd == 'reschedule':
         reschedule(parse(read_trace(sys.argv[2])))
+    elif cmd == 'chain':
+        chain(sys.argv[2])
+    elif cmd == 'forwarding':
+        forwarding(sys.argv[2])
     else:
         sys.exit(__doc__)
