@@ -457,7 +457,8 @@ def width(op, args):
         return 4
     if 'xmm' in args:
         return 16
-    if op.startswith('movzb') or op.startswith('movsb') or re.search(r'%(\w+l|[a-d]l)\b', args):
+    if op.startswith('movzb') or op.startswith('movsb') or \
+            re.search(r'%(\w+l|[a-d]l|r\d+b)\b', args):
         return 1
     if re.search(r'%e\w\w\b|%r\d+d\b', args):
         return 4
