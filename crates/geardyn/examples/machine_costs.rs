@@ -11,8 +11,9 @@
 //! Times are in ns and in cycles, the cycle taken as the measured latency of
 //! `vaddpd` divided by its latency in cycles: 3 unless given as the first
 //! argument (`-- 4` where an add takes four cycles). On this project's
-//! development machine (Zen 1) the multiply-add and the multiply then come out
-//! at 5.0 and 4.0 cycles. docs/benchmarks.md quotes its output.
+//! first development machine (Zen 1) the multiply-add and the multiply then come out
+//! at 5.0 and 4.0 cycles, on the Zen 3 of the eighth session at 4.0 and 3.0.
+//! docs/benchmarks.md quotes its output.
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
