@@ -227,8 +227,9 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
             fixed.push((threads, reproduce_paper_dt(threads)?));
         }
     }
+    let machine = machine();
     let mut v = json!({
-        "machine": machine(),
+        "machine": machine,
         "ns_per_step_paper_form": paper,
         "ns_per_step_exact_form": exact,
         "ns_per_step_paper_form_unbalance": paper_unb,
@@ -264,7 +265,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
     if json_out {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {})", machine());
+        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {machine})");
         println!("| measurement | value |\n|---|---|");
         println!("| ns per step, paper form | {paper:.1} |");
         println!("| ns per step, exact form | {exact:.1} |");
