@@ -78,6 +78,42 @@ mod x86 {
         "vmovapd [{p} + 64], ymm1\nvmovapd ymm0, [{p} + 192]\nvmovapd ymm0, [{p} + 224]"
     );
     body!(fma_latency, "vfmadd231pd ymm0, ymm1, ymm2");
+    body!(scalar_fma_latency, "vfmadd231sd xmm0, xmm1, xmm2");
+    body!(round_latency, "vroundsd xmm0, xmm0, xmm0, 3");
+    body!(max_latency, "vmaxsd xmm0, xmm0, xmm2");
+    body!(blend_latency, "vblendvpd ymm0, ymm0, ymm1, ymm2");
+    body!(
+        scalar_spill,
+        "vmovsd [{p} + 128], xmm0\nvmovsd xmm0, [{p} + 128]"
+    );
+
+    // Latencies of the division and the square root, on operands with a full
+    // mantissa (1.7, not 1.0): x -> 1 / x keeps x at 1.7 and 1 / 1.7; x ->
+    // sqrt(x)^2 at 1.7 (the square's multiplication is subtracted by the caller).
+    macro_rules! body_full {
+        ($name:ident, $ins:literal) => {
+            #[target_feature(enable = "avx,fma")]
+            unsafe fn $name(_p: *mut f64, n: u64) {
+                let mut x = _mm256_set1_pd(1.7);
+                let one = _mm256_set1_pd(1.0);
+                for _ in 0..n {
+                    asm!(
+                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
+                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
+                        inout("ymm0") x,
+                        in("ymm1") one,
+                        options(nostack, nomem),
+                    );
+                }
+                std::hint::black_box(x);
+            }
+        };
+    }
+    body_full!(div_latency, "vdivsd xmm0, xmm1, xmm0");
+    body_full!(
+        sqrt_square_latency,
+        "vsqrtsd xmm0, xmm0, xmm0\nvmulsd xmm0, xmm0, xmm0"
+    );
     body!(mul_latency, "vmulpd ymm0, ymm0, ymm1");
     body!(add_latency, "vaddpd ymm0, ymm0, ymm1");
 
@@ -180,7 +216,8 @@ mod x86 {
             .unwrap_or(3.0);
         let add = per_instruction(add_latency);
         let cycle = add / add_cycles;
-        let rows: [(&str, f64); 9] = [
+        let mul = per_instruction(mul_latency);
+        let rows: [(&str, f64); 16] = [
             ("256-bit load (throughput)", per_instruction(ymm_loads)),
             (
                 "broadcast of one f64 (throughput)",
@@ -199,8 +236,22 @@ mod x86 {
                 per_instruction(store_and_two_loads),
             ),
             ("vfmadd231pd (latency)", per_instruction(fma_latency)),
-            ("vmulpd (latency)", per_instruction(mul_latency)),
+            ("vmulpd (latency)", mul),
             ("vaddpd (latency, the cycle's measure)", add),
+            ("vfmadd231sd (latency)", per_instruction(scalar_fma_latency)),
+            ("vdivsd (latency)", per_instruction(div_latency)),
+            (
+                "vsqrtsd (latency)",
+                per_instruction(sqrt_square_latency) - mul,
+            ),
+            ("vroundsd (latency)", per_instruction(round_latency)),
+            ("vmaxsd (latency)", per_instruction(max_latency)),
+            ("vblendvpd (latency)", per_instruction(blend_latency)),
+            // (Its body's unit is a store and the load of what it stored.)
+            (
+                "scalar store read back (latency)",
+                per_instruction(scalar_spill),
+            ),
         ];
         println!("{:40} {:>8} {:>8}", "operation", "ns", "cycles");
         for (name, t) in rows {

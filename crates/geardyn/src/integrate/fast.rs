@@ -543,6 +543,10 @@ struct PemLookup {
     gear_tip_roll: f64,
     offset: f64,
     factor: f64,
+    /// r_b / h of the pinion's table: its argument (in intervals) per radian.
+    pinion_per_angle: f64,
+    /// r_b / h of the gear's table.
+    gear_per_angle: f64,
     /// Candidate pairs base - p_b + j p_b, j = 0, 1, ..., with base in
     /// [start_0, start_0 + p_b): j - 1 < (end - start_0) / p_b.
     candidates: usize,
@@ -682,6 +686,8 @@ impl<'a> FastNewmark<'a> {
                     gear_tip_roll: ms.mesh.gear_tip_roll,
                     offset: ms.offset,
                     factor: ms.factor,
+                    pinion_per_angle: ms.mesh.pinion_base_radius * pin.raw().1,
+                    gear_per_angle: ms.mesh.pinion_base_radius * gear.raw().1,
                     candidates: (((ms.mesh.pinion_tip_roll - ms.mesh.nominal_start)
                         * ms.mesh.inv_base_pitch)
                         .floor() as usize
@@ -962,7 +968,8 @@ struct Pack<L: Lane> {
     half_backlash: L,
     rot_rate_offset: L,
     speeds: [L; 2],
-    damping_factor: L,
+    /// The square of the damping factor f of c_m = f sqrt(k_m).
+    damping_sq: L,
     /// d_0 sin alpha_0 (m).
     line0: L,
     mass: [L; NDOF],
@@ -1010,6 +1017,8 @@ struct Engine<'l, 'a, L: Lane> {
     rotors: Rotors<L>,
     /// The table intervals each candidate pair read last.
     intervals: [[Interval<L>; 2]; MAX_PAIRS + 2],
+    /// floor(r_b angle / p_b) at the last lookup, NaN where not known.
+    pitch: L,
     /// Which geometry polynomials the lanes evaluate.
     mode: GeoMode,
 }
@@ -1187,6 +1196,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             },
             rotors: Rotors::new(lanes),
             intervals: [[Interval::none(); 2]; MAX_PAIRS + 2],
+            pitch: L::splat(f64::NAN),
             mode: GeoMode::Taylor,
             lanes,
             p,
@@ -1503,9 +1513,14 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let one = L::splat(1.0);
         // k_m as a fraction kn / kd.
         let (kn, kd) = match &self.pem {
-            Some(pem) if drive.any() => {
-                pem_stiffness::<L, A>(pem, p.line0, angle, q[3], &mut self.intervals)
-            }
+            Some(pem) if drive.any() => pem_stiffness::<L, A>(
+                pem,
+                p.line0,
+                angle,
+                q[3],
+                &mut self.pitch,
+                &mut self.intervals,
+            ),
             Some(_) => (zero, one),
             None => {
                 let mut k = zero;
@@ -1525,14 +1540,13 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let g = [sp, cp, rb0, -sp, -cp, rb1];
         self.linear_part::<A>(u1, v1, a1, &g, m, scratch);
         let p = &self.p;
-        // k = kn / kd and c_m = f sqrt(k) = f sqrt(kn kd) / kd: the square root
-        // does not wait for the division (with kd = 1, k = kn and c_m = f sqrt(k)
-        // exactly).
+        // k_m = kn / kd and c_m = f sqrt(k_m) = sqrt(f^2 kn kd) / kd. Every
+        // term of lambda's fraction is multiplied by kd, so that lambda needs
+        // one division and no other: kd w = ck kn + cg kd c_m and
+        // kd F = kn h + kd c_m h' (with kd = 1, the quantities themselves).
         let kn = probe!("kn", kn);
-        let inv = one / kd;
-        let k = kn * inv;
-        let c = (kn * kd).max(zero).sqrt() * (p.damping_factor * inv);
-        let w = L::fma::<A>(L::splat(self.ck), k, L::splat(self.cg) * c);
+        let kdc = (kn * (kd * p.damping_sq)).max(zero).sqrt();
+        let wk = L::fma::<A>(L::splat(self.cg), kdc, L::splat(self.ck) * kn);
         let hd = L::fma::<A>(
             hvx,
             v1[0] - v1[3],
@@ -1546,7 +1560,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 ),
             ),
         );
-        let force = L::fma::<A>(k, h, c * probe!("hd", hd));
+        let force = L::fma::<A>(kdc, probe!("hd", hd), kn * h);
         // gh = (ghx, ghy, r_bp, -ghx, -ghy, r_bg). (A function, not a closure:
         // a closure is compiled without the loop's target features.)
         #[inline(always)]
@@ -1565,7 +1579,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.ag);
         let lambda = probe!(
             "lambda",
-            L::fma::<A>(w, ghp, force) / L::fma::<A>(w, gy, L::splat(1.0))
+            L::fma::<A>(wk, ghp, force) / L::fma::<A>(wk, gy, kd)
         );
         if L::N > 1 {
             // The update reads P and A^-1 g again rather than keep them.
@@ -1684,6 +1698,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
     fn park(&mut self, l: usize, src: usize) {
         self.lanes[l] = self.lanes[src].clone();
         self.p = pack(self.lanes);
+        // The tables' bases depend on the lane's constants.
+        self.pitch = L::splat(f64::NAN);
         let r = &mut self.rotors;
         for x in [
             &mut r.speed,
@@ -1918,6 +1934,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
 struct Interval<L: Lane> {
     i: L,
     c: [L; 4],
+    /// The part of the table's argument u (in intervals) that does not
+    /// change while the pitches rolled keep their integer part (see
+    /// [`pem_stiffness`]).
+    base: L,
 }
 
 impl<L: Lane> Interval<L> {
@@ -1926,17 +1946,18 @@ impl<L: Lane> Interval<L> {
         Interval {
             i: L::splat(-10.0),
             c: [L::splat(0.0); 4],
+            base: L::splat(0.0),
         }
     }
 }
 
-/// A uniform table's value at `x`, lane by lane, as [`UniformTable::eval_by`]
-/// computes it, the interval read from `last` when every lane is still in it.
+/// A uniform table's cubic at the argument `u` (in intervals: (x - x_0) / h
+/// at the abscissa x), lane by lane, as [`UniformTable::eval_by`] evaluates
+/// it, the interval read from `last` when every lane is still in it.
 #[inline(always)]
-fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L, last: &mut Interval<L>) -> L {
-    let (x0, inv_h, coeffs) = t.raw();
+fn table<L: Lane, A: MulAdd>(t: &UniformTable, u: L, last: &mut Interval<L>) -> L {
+    let (_, _, coeffs) = t.raw();
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
-    let u = (x - L::splat(x0)) * L::splat(inv_h);
     // u - i is exact here, and lies in [0, 1) exactly when i = floor(u).
     let mut w = u - last.i;
     if !w.ge(zero).and(w.lt(one)).all() {
@@ -1961,18 +1982,42 @@ fn table<L: Lane, A: MulAdd>(t: &UniformTable, x: L, last: &mut Interval<L>) -> 
 /// base - p_b + j p_b, their stiffnesses summed as one fraction num / den,
 /// then scaled, n = factor num + offset den, d = den (one division for double
 /// contact, done by the caller).
+///
+/// The tables' arguments do not wait for the fraction of a pitch. With
+/// x = r_b angle / p_b the pitches rolled and n = floor(x) (kept while x stays
+/// in [n, n + 1)), candidate j's roll is s_j = (x - n + j - 1) p_b + start_0,
+/// and the tables' arguments (s_j - x_0) / h and (line - s_j - x_0) / h are
+/// one multiply-add in the angle, a second one in dline, from a base that
+/// changes with n alone (`Interval::base`). Each is evaluated as the
+/// multiply-add of its terms, as exact as (s_j - x_0) / h was: both err by a
+/// few units in the last place of x p_b / h.
 #[inline(always)]
 fn pem_stiffness<L: Lane, A: MulAdd>(
     p: &PemLookup,
     line0: L,
     angle: L,
     dline: L,
+    pitch: &mut L,
     last: &mut [[Interval<L>; 2]; MAX_PAIRS + 2],
 ) -> (L, L) {
     let x = L::splat(p.pinion_base_radius) * angle * L::splat(p.inv_base_pitch);
-    let f = x - x.trunc();
-    let one = L::splat(1.0);
-    let f = L::select(f.lt(L::splat(0.0)), f + one, f);
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    // x - n is exact where n <= x < n + 1 (and NaN where the pitch is not known).
+    let mut f = x - *pitch;
+    if !f.ge(zero).and(f.lt(one)).all() {
+        let t = x.trunc();
+        let n = L::select(x.lt(t), t - one, t);
+        *pitch = n;
+        f = x - n;
+        let (xp, hp) = (p.pinion.raw().0, p.pinion.raw().1);
+        let (xg, hg) = (p.gear.raw().0, p.gear.raw().1);
+        for (j, last) in last.iter_mut().enumerate().take(p.candidates) {
+            let shift = L::splat(j as f64 - 1.0) - n;
+            let s0 = L::fma::<A>(shift, L::splat(p.base_pitch), L::splat(p.start0));
+            last[0].base = (s0 - L::splat(xp)) * L::splat(hp);
+            last[1].base = (line0 - s0 - L::splat(xg)) * L::splat(hg);
+        }
+    }
     let line = line0 + dline;
     let start = line - L::splat(p.gear_tip_roll);
     let pb = L::splat(p.base_pitch);
@@ -1983,9 +2028,15 @@ fn pem_stiffness<L: Lane, A: MulAdd>(
     for last in last.iter_mut().take(p.candidates) {
         let m = s.ge(start).and(s.lt(tip)).and(count.lt(max));
         if m.any() {
+            let up = L::fma::<A>(angle, L::splat(p.pinion_per_angle), last[0].base);
+            let ug = L::fma::<A>(
+                dline,
+                L::splat(p.gear.raw().1),
+                L::fma::<A>(angle, L::splat(-p.gear_per_angle), last[1].base),
+            );
             let c = L::splat(p.hertz)
-                + table::<L, A>(&p.pinion, s, &mut last[0])
-                + table::<L, A>(&p.gear, line - s, &mut last[1]);
+                + table::<L, A>(&p.pinion, up, &mut last[0])
+                + table::<L, A>(&p.gear, ug, &mut last[1]);
             num = L::select(m, L::fma::<A>(num, c, den), num);
             den = L::select(m, den * c, den);
             count = L::select(m, count + one, count);
@@ -2010,7 +2061,7 @@ fn pack<L: Lane>(lanes: &[FastNewmark]) -> Pack<L> {
             gather(lanes, |k| k.speeds[0]),
             gather(lanes, |k| k.speeds[1]),
         ],
-        damping_factor: gather(lanes, |k| k.damping_factor),
+        damping_sq: gather(lanes, |k| k.damping_factor * k.damping_factor),
         line0: gather(lanes, |k| k.shape.line0),
         mass: gather6(lanes, |k| k.mass),
         ks: gather6(lanes, |k| k.ks),
