@@ -28,15 +28,23 @@
 //!   A simulation whose polynomials move too often to pay (eight moves in a
 //!   row less than 32 steps apart: at dt = 1e-7 after some 500 steps) turns
 //!   to evaluating the cubics for the rest of its run, lane by lane.
-//! - **One division for k_m.** The tooth-pair compliances come from the
-//!   same per-tooth tables as the model; the pairs' stiffnesses are summed as
-//!   one fraction, so double contact costs one division, not two.
+//! - **One division a Newton iteration.** The tooth-pair compliances come
+//!   from the same per-tooth tables as the model; the pairs' stiffnesses are
+//!   summed as one fraction k_m = kn / kd, and the fraction of the correction
+//!   below is multiplied through by kd, so that an iteration divides once,
+//!   with single or double contact alike.
+//! - **Table arguments without the fraction of a pitch.** The integer part
+//!   of the pitches rolled is kept while it holds; each table's argument is
+//!   then a multiply-add in the pinion angle (and one in the line length's
+//!   change) from a base that changes with that integer alone, so that the
+//!   lookup waits for the angle by one multiply-add.
 //! - **The correction in one formula.** With A the tangent without the mesh
 //!   (diagonal, or arrow-shaped with unbalance) and the mesh's rank-one term
 //!   w g gh^T, Sherman-Morrison gives the Newton correction as
 //!   x = P - lambda A^-1 g, P = A^-1 (the linear part of the residual),
 //!   lambda = (F + w gh.P) / (1 + w gh.A^-1 g): two dot products and one
-//!   division, and P does not wait for the mesh.
+//!   division (with numerator and denominator times kd), and P does not
+//!   wait for the mesh.
 //! - **Unbalance angles by rotation.** cos and sin of Omega t + phase advance
 //!   by a rotation each step, recomputed exactly every 64 steps (error below
 //!   64 x 2 ulp); the small perturbation phi by its series. With equal x and y
@@ -1980,8 +1988,8 @@ fn table<L: Lane, A: MulAdd>(t: &UniformTable, u: L, last: &mut Interval<L>) -> 
 /// length d sin alpha = `line0` + `dline`, lane by lane, as a fraction
 /// (n, d), k_m = n / d: the pairs in contact among the candidates
 /// base - p_b + j p_b, their stiffnesses summed as one fraction num / den,
-/// then scaled, n = factor num + offset den, d = den (one division for double
-/// contact, done by the caller).
+/// then scaled, n = factor num + offset den, d = den (the caller folds d into
+/// the correction's one division).
 ///
 /// The tables' arguments do not wait for the fraction of a pitch. With
 /// x = r_b angle / p_b the pitches rolled and n = floor(x) (kept while x stays
