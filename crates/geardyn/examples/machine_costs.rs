@@ -1,7 +1,9 @@
 //! What the vector operations of the batch kernel cost on this processor:
 //! throughput of 256-bit loads, broadcasts and stores, and the latency of a
 //! 256-bit store read back (a spill), the throughput of a store beside one or
-//! two loads, the latency of multiply-add, multiply and add, each
+//! two loads, the latency of multiply-add, multiply and add, and that of the
+//! scalar operations on a single run's chain (multiply-add, division, square
+//! root, truncation, maximum, blend, a scalar store read back), each
 //! from a loop of hand-written AVX instructions (x86-64 with AVX and FMA only).
 //! `cargo run --release -p geardyn --example machine_costs`. Last, how far
 //! ahead of a waiting chain the core finds independent work: ten dependent
