@@ -41,11 +41,14 @@ mod x86 {
 
     macro_rules! body {
         ($name:ident, $ins:literal) => {
+            body!($name, $ins, 1.0);
+        };
+        ($name:ident, $ins:literal, $start:literal) => {
             #[target_feature(enable = "avx,fma")]
             unsafe fn $name(p: *mut f64, n: u64) {
-                // ymm0 the chain (1.0, so that no value becomes subnormal),
-                // ymm1 = 1.0 and ymm2 = 0.0 its other operands.
-                let mut x = _mm256_set1_pd(1.0);
+                // ymm0 the chain (1.0 unless told, so that no value becomes
+                // subnormal), ymm1 = 1.0 and ymm2 = 0.0 its other operands.
+                let mut x = _mm256_set1_pd($start);
                 let (one, zero) = (_mm256_set1_pd(1.0), _mm256_setzero_pd());
                 for _ in 0..n {
                     asm!(
@@ -92,29 +95,11 @@ mod x86 {
     // Latencies of the division and the square root, on operands with a full
     // mantissa (1.7, not 1.0): x -> 1 / x keeps x at 1.7 and 1 / 1.7; x ->
     // sqrt(x)^2 at 1.7 (the square's multiplication is subtracted by the caller).
-    macro_rules! body_full {
-        ($name:ident, $ins:literal) => {
-            #[target_feature(enable = "avx,fma")]
-            unsafe fn $name(_p: *mut f64, n: u64) {
-                let mut x = _mm256_set1_pd(1.7);
-                let one = _mm256_set1_pd(1.0);
-                for _ in 0..n {
-                    asm!(
-                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
-                        $ins, $ins, $ins, $ins, $ins, $ins, $ins, $ins,
-                        inout("ymm0") x,
-                        in("ymm1") one,
-                        options(nostack, nomem),
-                    );
-                }
-                std::hint::black_box(x);
-            }
-        };
-    }
-    body_full!(div_latency, "vdivsd xmm0, xmm1, xmm0");
-    body_full!(
+    body!(div_latency, "vdivsd xmm0, xmm1, xmm0", 1.7);
+    body!(
         sqrt_square_latency,
-        "vsqrtsd xmm0, xmm0, xmm0\nvmulsd xmm0, xmm0, xmm0"
+        "vsqrtsd xmm0, xmm0, xmm0\nvmulsd xmm0, xmm0, xmm0",
+        1.7
     );
     body!(mul_latency, "vmulpd ymm0, ymm0, ymm1");
     body!(add_latency, "vaddpd ymm0, ymm0, ymm1");
