@@ -949,26 +949,6 @@ unsafe fn run_lanes_fma<L: Lane>(
     Engine::<L>::new(lanes).run::<Fused>(io, states, settings, n_steps)
 }
 
-/// A latency probe: `$x` after ten dependent multiplications by one (some
-/// 40 cycles) where the build names this point `$name` with
-/// `RUSTFLAGS='--cfg geardyn_delay="$name"'`, `$x` itself otherwise. How much
-/// such a delay slows a step tells whether the kernel waits on that value
-/// (docs/benchmarks.md).
-macro_rules! probe {
-    ($name:literal, $x:expr) => {{
-        #[allow(unused_mut)]
-        let mut x = $x;
-        #[cfg(geardyn_delay = $name)]
-        {
-            let one = std::hint::black_box(L::splat(1.0));
-            for _ in 0..10 {
-                x = x * one;
-            }
-        }
-        x
-    }};
-}
-
 /// The per-simulation constants side by side, one lane each.
 struct Pack<L: Lane> {
     inv_d0: L,
@@ -1435,10 +1415,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let t = m as f64 * self.dt;
         let tl = L::splat(t);
         let zero = L::splat(0.0);
-        // The probe's own cost: its multiplications on a value nothing waits for.
-        #[cfg(geardyn_delay = "control")]
-        std::hint::black_box(probe!("control", self.p.inv_d0));
-        let ex = probe!("ex", (u1[3] - u1[0]) * self.p.inv_d0);
+        let ex = (u1[3] - u1[0]) * self.p.inv_d0;
         let ey = (u1[4] - u1[1]) * self.p.inv_d0;
         let mut lx = ex - self.p.ex_t;
         let mut ly = ey - self.p.ey_t;
@@ -1507,7 +1484,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 e_rate.put(l, rl);
             }
         }
-        let h = rot - e - p.half_backlash - probe!("q2", q[2]);
+        let h = rot - e - p.half_backlash - q[2];
         // The coast flanks: q + b_t >= h + 2 b_t,lo (a NaN also hands the step over).
         let coast = L::fma::<A>(L::splat(2.0), p.bt_lo, h);
         ok = ok.and(coast.is_nan().or(coast.lt(L::splat(BACK_MARGIN))).not());
@@ -1517,7 +1494,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         } else {
             zero
         };
-        let angle = probe!("angle", L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi));
+        let angle = L::fma::<A>(p.speeds[0], tl, u1[2] + dpsi);
         let one = L::splat(1.0);
         // k_m as a fraction kn / kd.
         let (kn, kd) = match &self.pem {
@@ -1552,7 +1529,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // term of lambda's fraction is multiplied by kd, so that lambda needs
         // one division and no other: kd w = ck kn + cg kd c_m and
         // kd F = kn h + kd c_m h' (with kd = 1, the quantities themselves).
-        let kn = probe!("kn", kn);
+        let kn = kn;
         let kdc = (kn * (kd * p.damping_sq)).max(zero).sqrt();
         let wk = L::fma::<A>(L::splat(self.cg), kdc, L::splat(self.ck) * kn);
         let hd = L::fma::<A>(
@@ -1568,7 +1545,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 ),
             ),
         );
-        let force = L::fma::<A>(kdc, probe!("hd", hd), kn * h);
+        let force = L::fma::<A>(kdc, hd, kn * h);
         // gh = (ghx, ghy, r_bp, -ghx, -ghy, r_bg). (A function, not a closure:
         // a closure is compiled without the loop's target features.)
         #[inline(always)]
@@ -1583,12 +1560,9 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         if L::N > 1 {
             reload(scratch);
         }
-        let ghp = probe!("ghp", gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.p));
+        let ghp = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.p);
         let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.ag);
-        let lambda = probe!(
-            "lambda",
-            L::fma::<A>(wk, ghp, force) / L::fma::<A>(wk, gy, kd)
-        );
+        let lambda = L::fma::<A>(wk, ghp, force) / L::fma::<A>(wk, gy, kd);
         if L::N > 1 {
             // The update reads P and A^-1 g again rather than keep them.
             reload(scratch);
