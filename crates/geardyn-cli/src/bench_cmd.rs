@@ -12,7 +12,7 @@ use serde_json::json;
 
 struct Null;
 impl RecordSink for Null {
-    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+    fn record(&mut self, r: &Record) -> geardyn::Result<()> {
         std::hint::black_box(r);
         Ok(())
     }

@@ -371,7 +371,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         .map(|(c, r)| match (&reused[c.index], r) {
             (Some(v), _) => Ok(v.clone()),
             (None, Some(r)) => r,
-            (None, None) => Err(geardyn::Error::Output {
+            (None, None) => Err(geardyn::Error::Analysis {
                 reason: format!("case {} was not run", c.index),
             }),
         })

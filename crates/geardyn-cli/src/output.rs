@@ -174,9 +174,8 @@ impl FileSink {
 }
 
 impl RecordSink for FileSink {
-    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
-        self.write(r)
-            .map_err(|e| format!("{}: {e}", self.dir.display()))
+    fn record(&mut self, r: &Record) -> geardyn::Result<()> {
+        self.write(r).map_err(|e| geardyn::Error::io(&self.dir, &e))
     }
 
     fn progress(&mut self, done: u64, total: u64) {

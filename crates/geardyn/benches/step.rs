@@ -11,7 +11,7 @@ use geardyn::presets::paper_system;
 
 struct Null;
 impl RecordSink for Null {
-    fn record(&mut self, r: &Record) -> Result<(), String> {
+    fn record(&mut self, r: &Record) -> geardyn::Result<()> {
         black_box(r);
         Ok(())
     }

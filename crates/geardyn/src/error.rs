@@ -21,21 +21,91 @@ pub enum Error {
         /// What would be accepted.
         allowed: String,
     },
-    /// A time integration that cannot go on: Newton failure, NaN or runaway.
-    #[error("run failed at t = {time:.9e} s (step {step}): {reason}; state u = {state:?}")]
-    Integration {
-        /// What went wrong.
-        reason: String,
+    /// Newton's iteration on a step's acceleration did not meet its tolerance.
+    #[error(
+        "run failed at t = {time:.9e} s (step {step}): Newton did not converge in {iterations} \
+         iterations (last correction {correction:.3e} m, residual {residual:.3e}); state u = {state:?}"
+    )]
+    NewtonNotConverged {
         /// Time of the failed step (s).
         time: f64,
         /// Index of the failed step.
         step: u64,
-        /// Displacements (m, rad) at the failure.
+        /// Iterations taken.
+        iterations: u32,
+        /// Size of the last correction, as displacement (m, rotations weighted by their base radius).
+        correction: f64,
+        /// Largest component of the last iterate's residual (N, or N m for a rotation).
+        residual: f64,
+        /// Displacements (m, rad) at the start of the failed step.
         state: [f64; 6],
     },
-    /// The output sink refused a record (for example a full disk).
-    #[error("cannot write the results: {reason}")]
-    Output {
+    /// A matrix that must be inverted was singular or not finite.
+    #[error(
+        "run failed at t = {time:.9e} s (step {step}): singular {matrix}; state u = {state:?}"
+    )]
+    Singular {
+        /// Which matrix: `mass matrix`, `Newton tangent`, `static stiffness`.
+        matrix: &'static str,
+        /// Time (s).
+        time: f64,
+        /// Step index.
+        step: u64,
+        /// Displacements (m, rad).
+        state: [f64; 6],
+    },
+    /// A computed quantity became NaN or infinite.
+    #[error("run failed at t = {time:.9e} s (step {step}): {quantity} is not finite; state u = {state:?}")]
+    NonFinite {
+        /// Which quantity or output channel, e.g. `Newton correction`, `dte_m`.
+        quantity: String,
+        /// Time (s).
+        time: f64,
+        /// Step index.
+        step: u64,
+        /// Displacements (m, rad).
+        state: [f64; 6],
+    },
+    /// A displacement or the mesh deflection grew beyond the runaway limit.
+    #[error(
+        "run failed at t = {time:.9e} s (step {step}): runaway: a displacement or the mesh \
+         deflection exceeds {limit:e} m; state u = {state:?}"
+    )]
+    Runaway {
+        /// The limit (m), `integrator.runaway_limit_m`.
+        limit: f64,
+        /// Time (s).
+        time: f64,
+        /// Step index.
+        step: u64,
+        /// Displacements (m, rad).
+        state: [f64; 6],
+    },
+    /// The static equilibrium (the start of a run) could not be found.
+    #[error("the static equilibrium did not converge: {reason}; last iterate u = {state:?}")]
+    StaticEquilibrium {
+        /// Why.
+        reason: String,
+        /// The last iterate (m, rad).
+        state: [f64; 6],
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file or folder.
+        path: String,
+        /// What failed (the operating system's message).
+        reason: String,
+    },
+    /// A record sink refused a record for a reason other than file I/O.
+    #[error("cannot take the results: {reason}")]
+    Sink {
+        /// Why.
+        reason: String,
+    },
+    /// An analysis of results that cannot be carried out (too few samples, no peak).
+    #[error("analysis failed: {reason}")]
+    Analysis {
         /// Why.
         reason: String,
     },
@@ -62,6 +132,35 @@ impl Error {
             value: value.to_string(),
             reason: reason.into(),
             allowed: allowed.into(),
+        }
+    }
+
+    /// Builds an [`Error::Io`] from an I/O error and the path it concerns.
+    pub fn io(path: impl AsRef<std::path::Path>, e: &std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().display().to_string(),
+            reason: e.to_string(),
+        }
+    }
+
+    /// Whether this is the failure of one time step (Newton, a singular tangent,
+    /// a non-finite value) that a smaller step may avoid; input, I/O and runaway
+    /// errors are not.
+    pub fn is_step_failure(&self) -> bool {
+        matches!(
+            self,
+            Error::NewtonNotConverged { .. } | Error::Singular { .. } | Error::NonFinite { .. }
+        )
+    }
+
+    /// Time (s) and step of a run failure, where the error is one.
+    pub fn run_failure(&self) -> Option<(f64, u64)> {
+        match self {
+            Error::NewtonNotConverged { time, step, .. }
+            | Error::Singular { time, step, .. }
+            | Error::NonFinite { time, step, .. }
+            | Error::Runaway { time, step, .. } => Some((*time, *step)),
+            _ => None,
         }
     }
 

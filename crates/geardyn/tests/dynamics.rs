@@ -540,16 +540,10 @@ fn a_runaway_stops_with_time_step_and_state() {
     };
     let mut sink: Vec<Record> = Vec::new();
     match simulate(&m, &s, &InitialCondition::StaticEquilibrium, &mut sink) {
-        Err(geardyn::Error::Integration {
-            time,
-            step,
-            state,
-            reason,
+        Err(geardyn::Error::Runaway {
+            time, step, state, ..
         }) => {
-            assert!(
-                step > 0 && time > 0.0 && reason.contains("runaway"),
-                "{reason}"
-            );
+            assert!(step > 0 && time > 0.0, "runaway at t = {time}, step {step}");
             assert!(state.iter().all(|x| x.is_finite()));
         }
         other => panic!("expected a runaway, got {other:?}"),
@@ -872,12 +866,12 @@ fn a_lane_that_runs_away_stops_alone() {
                 assert_eq!(a.contact_losses, b.contact_losses);
             }
             (
-                Err(geardyn::Error::Integration {
+                Err(geardyn::Error::Runaway {
                     step: sa,
                     state: ua,
                     ..
                 }),
-                Err(geardyn::Error::Integration {
+                Err(geardyn::Error::Runaway {
                     step: sb,
                     state: ub,
                     ..

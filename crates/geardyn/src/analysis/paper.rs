@@ -142,7 +142,7 @@ struct Samples {
 }
 
 impl RecordSink for Samples {
-    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+    fn record(&mut self, r: &Record) -> Result<()> {
         let k = self.count;
         self.count += 1;
         if k >= self.first && self.data.len() < self.n {
@@ -243,7 +243,7 @@ pub fn run_and_analyse(
     run_and_analyse_batch(&[model], run, &[reference])
         .pop()
         .unwrap_or_else(|| {
-            Err(Error::Output {
+            Err(Error::Analysis {
                 reason: "no result".into(),
             })
         })
@@ -321,7 +321,7 @@ fn analyse(
 ) -> Result<Analysed> {
     let n = sink.n;
     if sink.data.len() != n {
-        return Err(Error::Output {
+        return Err(Error::Analysis {
             reason: format!("expected {n} samples, got {}", sink.data.len()),
         });
     }
@@ -336,7 +336,7 @@ fn analyse(
     for (c, peak) in peaks.iter_mut().enumerate() {
         let x: Vec<f64> = sink.data.iter().map(|s| s[c]).collect();
         let spec = amplitude_spectrum(&x, run.sample_interval, run.window, true)?;
-        let p = spec.highest_peak(None).ok_or_else(|| Error::Output {
+        let p = spec.highest_peak(None).ok_or_else(|| Error::Analysis {
             reason: "empty spectrum".into(),
         })?;
         let (bf, ba) = spec.amplitude_at(reference[c]);
@@ -393,7 +393,7 @@ pub fn natural_frequencies(model: &GearPairModel) -> Result<Vec6> {
 pub fn run_case(sim: usize, opts: &PaperOptions, keep_spectra: bool) -> Result<CaseResult> {
     let keep = if keep_spectra { vec![sim] } else { vec![] };
     run_cases(&[sim], opts, &keep).pop().unwrap_or_else(|| {
-        Err(Error::Output {
+        Err(Error::Analysis {
             reason: "no result".into(),
         })
     })

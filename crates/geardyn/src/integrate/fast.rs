@@ -1814,11 +1814,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             if run_away.any() {
                 for (l, o) in io.iter_mut().enumerate() {
                     if run_away.test(l) && o.live {
-                        o.result = Err(Error::Integration {
-                            reason: format!(
-                                "runaway: a displacement or the mesh deflection exceeds {:e} m",
-                                settings.runaway_limit
-                            ),
+                        o.result = Err(Error::Runaway {
+                            limit: settings.runaway_limit,
                             time: m as f64 * dt,
                             step: m,
                             state: lane_of(u, l),

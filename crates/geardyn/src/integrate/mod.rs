@@ -218,13 +218,13 @@ pub struct Record {
 /// Where records go while a run proceeds.
 pub trait RecordSink {
     /// Takes one record; an error stops the run (for example a full disk).
-    fn record(&mut self, r: &Record) -> std::result::Result<(), String>;
+    fn record(&mut self, r: &Record) -> Result<()>;
     /// Progress hook: `done` of `total` steps.
     fn progress(&mut self, _done: u64, _total: u64) {}
 }
 
 impl RecordSink for Vec<Record> {
-    fn record(&mut self, r: &Record) -> std::result::Result<(), String> {
+    fn record(&mut self, r: &Record) -> Result<()> {
         self.push(*r);
         Ok(())
     }
@@ -347,10 +347,8 @@ pub fn static_equilibrium(model: &GearPairModel) -> Result<Vec6> {
             return Ok(u);
         }
     }
-    Err(Error::Integration {
-        reason: "the static equilibrium did not converge in 100 Newton iterations".into(),
-        time: 0.0,
-        step: 0,
+    Err(Error::StaticEquilibrium {
+        reason: "no convergence in 100 Newton iterations".into(),
         state: u,
     })
 }
@@ -451,8 +449,8 @@ impl<'a> Stepper<'a> {
         let mut a = r.map(|x| -x);
         let mut m = self.model.mass_matrix(t, u);
         if !solve_in_place(&mut m, &mut a) {
-            return Err(Error::Integration {
-                reason: "singular mass matrix".into(),
+            return Err(Error::Singular {
+                matrix: "mass matrix",
                 time: t,
                 step,
                 state: *u,
@@ -490,8 +488,8 @@ impl<'a> Stepper<'a> {
             ms = self.model.residual(tf, &uf, &vf, &amix, None, &mut r);
             let delta = self
                 .solve_tangent(tf, &uf, &ms, cm, cf, cg, ck, &r)
-                .ok_or_else(|| Error::Integration {
-                    reason: "singular Newton tangent".into(),
+                .ok_or_else(|| Error::Singular {
+                    matrix: "Newton tangent",
                     time: t1,
                     step,
                     state: *u,
@@ -502,8 +500,8 @@ impl<'a> Stepper<'a> {
                 corr = corr.max((ck * delta[i] * self.weights[i]).abs());
             }
             if !corr.is_finite() {
-                return Err(Error::Integration {
-                    reason: "non-finite Newton correction (NaN)".into(),
+                return Err(Error::NonFinite {
+                    quantity: "Newton correction".into(),
                     time: t1,
                     step,
                     state: *u,
@@ -513,10 +511,12 @@ impl<'a> Stepper<'a> {
                 break;
             }
             if iters >= self.max_iter {
-                return Err(Error::Integration {
-                    reason: format!("Newton did not converge in {iters} iterations (last correction {corr:.3e} m)"),
+                return Err(Error::NewtonNotConverged {
                     time: t1,
                     step,
+                    iterations: iters,
+                    correction: corr,
+                    residual: r.iter().fold(0.0, |m: f64, x| m.max(x.abs())),
                     state: *u,
                 });
             }
@@ -526,8 +526,8 @@ impl<'a> Stepper<'a> {
             v1[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * a1[i]);
         }
         if u1.iter().chain(v1.iter()).any(|x| !x.is_finite()) {
-            return Err(Error::Integration {
-                reason: "non-finite state (NaN or infinity)".into(),
+            return Err(Error::NonFinite {
+                quantity: "state".into(),
                 time: t1,
                 step,
                 state: u1,
@@ -657,8 +657,8 @@ fn check_runaway(settings: &Settings, out: &StepOut, t: f64, step: u64) -> Resul
         .iter()
         .any(|x| x.abs() > lim)
     {
-        return Err(Error::Integration {
-            reason: format!("runaway: a displacement or the mesh deflection exceeds {lim:e} m"),
+        return Err(Error::Runaway {
+            limit: lim,
             time: t,
             step,
             state: *u,
@@ -692,8 +692,7 @@ fn record(
         u: *u,
         v: *v,
         mesh,
-    })
-    .map_err(|e| Error::Output { reason: e })?;
+    })?;
     stats.records += 1;
     Ok(())
 }
@@ -908,7 +907,7 @@ pub fn simulate_batch(
 struct Discard;
 
 impl RecordSink for Discard {
-    fn record(&mut self, _r: &Record) -> std::result::Result<(), String> {
+    fn record(&mut self, _r: &Record) -> Result<()> {
         Ok(())
     }
 }
@@ -993,7 +992,7 @@ fn simulate_adaptive(
         let out = match stepper.step(t, h, &u, &v, &a, step) {
             Ok(o) => o,
             // Newton may fail when a step is too long for the nonlinearity: retry shorter.
-            Err(_) if !tiny => {
+            Err(e) if e.is_step_failure() && !tiny => {
                 dt = (0.25 * h).max(ad.dt_min);
                 stats.rejected_steps += 1;
                 continue;
