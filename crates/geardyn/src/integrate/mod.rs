@@ -2,11 +2,32 @@
 //! default) and generalized-alpha (Chung & Hulbert 1993), with Newton
 //! iterations on the tangent at every step, streamed output and static
 //! equilibrium initial conditions.
+//!
+//! The parts:
+//!
+//! - `settings`: what a run is asked to do ([`Method`], [`Settings`],
+//!   [`Adaptive`], [`Kernel`]) and what it reports ([`Record`], [`RecordSink`], [`Stats`]);
+//! - `initial`: the static equilibrium and the initial state ([`InitialCondition`]);
+//! - `newmark`: the Newmark algebra (predictor, correction, the arrow and
+//!   rank-one solve of the tangent, the convergence and runaway tests), written
+//!   once, generic over the lane type, for both steppers below;
+//! - `reference`: the reference stepper on the model's general residual and
+//!   tangent ([`GearPairModel::residual`]), the oracle of the kernel;
+//! - `kernel`: the specialised fixed-step Newmark kernel ([`Kernel::Specialised`]),
+//!   one simulation or four side by side, handing the steps it cannot take
+//!   to the reference stepper;
+//! - `adaptive`: error-controlled steps with event location;
+//! - `batch`: [`simulate_batch`], several simulations in the kernel's lanes.
+//!
+//! [`simulate`] picks among them: the kernel where it applies, the reference
+//! stepper otherwise, adaptive steps where [`Settings::adaptive`] is set.
 
 mod adaptive;
 mod batch;
 mod initial;
 mod kernel;
+mod lane;
+mod newmark;
 mod reference;
 mod settings;
 
@@ -57,6 +78,22 @@ pub(crate) fn record(
 /// Integrates `model` from the initial condition, streaming records to `sink`:
 /// fixed steps of `settings.dt`, or error-controlled steps with event location
 /// when `settings.adaptive` is set.
+///
+/// One millisecond of the paper's simulation 1 at dt = 1e-7 s, a record every
+/// 100 steps (and one at t = 0):
+///
+/// ```
+/// use geardyn::integrate::{simulate, InitialCondition, Settings};
+/// use geardyn::model::{GearPairModel, MeshLaw};
+/// let model = GearPairModel::new(geardyn::presets::paper_system(1, MeshLaw::Exact))?;
+/// let settings = Settings { dt: 1e-7, duration: 1e-3, record_every: 100, ..Default::default() };
+/// let mut records = Vec::new();
+/// let stats = simulate(&model, &settings, &InitialCondition::StaticEquilibrium, &mut records)?;
+/// assert_eq!((stats.steps, records.len()), (10_000, 101));
+/// // The mesh deflection stays a few micrometres, in drive-side contact.
+/// assert!(records.iter().all(|r| r.mesh.h > 0.0 && r.mesh.h < 1e-4));
+/// # Ok::<(), geardyn::Error>(())
+/// ```
 pub fn simulate(
     model: &GearPairModel,
     settings: &Settings,

@@ -4,13 +4,15 @@
 //! kernel hands over, and drives the adaptive stepping.
 
 use super::initial::rotation_weights;
-use super::Settings;
+use super::newmark::{self, Scheme};
+use super::{Method, Settings};
 use crate::error::{Error, Result};
+use crate::fastmath::Separate;
 use crate::linalg::solve_in_place;
 use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 
-/// One accepted or tried step.
-pub(super) struct StepOut {
+/// One accepted or tried step of the reference stepper.
+pub(super) struct Step {
     pub(super) u: Vec6,
     pub(super) v: Vec6,
     pub(super) a: Vec6,
@@ -18,37 +20,31 @@ pub(super) struct StepOut {
     pub(super) iters: u32,
 }
 
-/// The per-run constants of the scheme.
+/// The reference stepper's per-run constants.
 pub(super) struct Stepper<'a> {
     pub(super) model: &'a GearPairModel,
-    pub(super) am: f64,
-    pub(super) af: f64,
-    pub(super) gamma: f64,
-    pub(super) beta: f64,
-    pub(super) ks: Vec6,
-    pub(super) cs: Vec6,
-    pub(super) mass_diag: Vec6,
+    method: Method,
+    beta: f64,
+    ks: Vec6,
+    cs: Vec6,
+    mass_diag: Vec6,
+    /// 1 for translations, the base radius for rotations: a correction's size in m.
     pub(super) weights: Vec6,
+    /// Newton's tolerance on the weighted change of the displacements (m).
     pub(super) tol: f64,
     pub(super) max_iter: u32,
 }
 
 impl<'a> Stepper<'a> {
     pub(super) fn new(model: &'a GearPairModel, settings: &Settings) -> Self {
-        let (am, af, gamma, beta) = settings.method.coefficients();
         let (ks, cs) = model.support_matrices();
-        let m = model.masses();
-        let j = model.inertias();
-        let me2 = model.unbalance_inertias();
         Stepper {
-            mass_diag: [m[0], m[0], j[0] + me2[0], m[1], m[1], j[1] + me2[1]],
             model,
-            am,
-            af,
-            gamma,
-            beta,
+            method: settings.method,
+            beta: settings.method.coefficients().3,
             ks,
             cs,
+            mass_diag: model.mass_diagonal(),
             weights: rotation_weights(model),
             tol: settings.newton_tolerance,
             max_iter: settings.max_newton_iterations,
@@ -73,7 +69,8 @@ impl<'a> Stepper<'a> {
         Ok(a)
     }
 
-    /// One step of size dt from (t0, u, v, a), Newton on a_{n+1}.
+    /// One step of size dt from (t0, u, v, a), Newton on a_{n+1} (the
+    /// generalized-alpha residual at t0 + (1 - alpha_f) dt).
     pub(super) fn step(
         &self,
         t0: f64,
@@ -82,16 +79,17 @@ impl<'a> Stepper<'a> {
         v: &Vec6,
         a: &Vec6,
         step: u64,
-    ) -> Result<StepOut> {
-        let (am, af, gamma, beta) = (self.am, self.af, self.gamma, self.beta);
+    ) -> Result<Step> {
+        let s = Scheme::new(&self.method, dt);
+        let (am, af) = (s.am, s.af);
         let (cm, cf) = (1.0 - am, 1.0 - af);
-        let ck = beta * dt * dt;
-        let cg = gamma * dt;
         let tf = t0 + cf * dt;
         let t1 = t0 + dt;
+        let x_weights = s.convergence_weights(&self.weights, self.tol);
         let mut a1 = *a;
         let mut u1 = [0.0; NDOF];
         let mut v1 = [0.0; NDOF];
+        newmark::predict::<f64, Separate>(&s, [u, v, a], &mut u1, &mut v1);
         let mut r = [0.0; NDOF];
         let mut iters = 0u32;
         let mut ms;
@@ -101,27 +99,20 @@ impl<'a> Stepper<'a> {
             let mut vf = [0.0; NDOF];
             let mut amix = [0.0; NDOF];
             for i in 0..NDOF {
-                u1[i] = u[i] + dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1[i]);
-                v1[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * a1[i]);
                 uf[i] = cf * u1[i] + af * u[i];
                 vf[i] = cf * v1[i] + af * v[i];
                 amix[i] = cm * a1[i] + am * a[i];
             }
             ms = self.model.residual(tf, &uf, &vf, &amix, None, &mut r);
-            let delta = self
-                .solve_tangent(tf, &uf, &ms, cm, cf, cg, ck, &r)
-                .ok_or_else(|| Error::Singular {
-                    matrix: "Newton tangent",
-                    time: t1,
-                    step,
-                    state: *u,
-                })?;
-            let mut corr: f64 = 0.0;
-            for i in 0..NDOF {
-                a1[i] += delta[i];
-                corr = corr.max((ck * delta[i] * self.weights[i]).abs());
-            }
-            if !corr.is_finite() {
+            let delta =
+                self.solve_tangent(tf, &uf, &ms, &s, &r)
+                    .ok_or_else(|| Error::Singular {
+                        matrix: "Newton tangent",
+                        time: t1,
+                        step,
+                        state: *u,
+                    })?;
+            if delta.iter().any(|x| !x.is_finite()) {
                 return Err(Error::NonFinite {
                     quantity: "Newton correction".into(),
                     time: t1,
@@ -129,23 +120,33 @@ impl<'a> Stepper<'a> {
                     state: *u,
                 });
             }
-            if corr <= self.tol {
+            let from = a1;
+            for i in 0..NDOF {
+                newmark::correct::<f64, Separate>(
+                    &s,
+                    None,
+                    i,
+                    delta[i],
+                    from[i],
+                    [&mut u1, &mut v1, &mut a1],
+                );
+            }
+            if newmark::converged(&delta, &x_weights) {
                 break;
             }
             if iters >= self.max_iter {
+                let correction = (0..NDOF)
+                    .map(|i| (s.ck * delta[i] * self.weights[i]).abs())
+                    .fold(0.0, f64::max);
                 return Err(Error::NewtonNotConverged {
                     time: t1,
                     step,
                     iterations: iters,
-                    correction: corr,
+                    correction,
                     residual: r.iter().fold(0.0, |m: f64, x| m.max(x.abs())),
                     state: *u,
                 });
             }
-        }
-        for i in 0..NDOF {
-            u1[i] = u[i] + dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1[i]);
-            v1[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * a1[i]);
         }
         if u1.iter().chain(v1.iter()).any(|x| !x.is_finite()) {
             return Err(Error::NonFinite {
@@ -155,7 +156,7 @@ impl<'a> Stepper<'a> {
                 state: u1,
             });
         }
-        Ok(StepOut {
+        Ok(Step {
             u: u1,
             v: v1,
             a: a1,
@@ -164,103 +165,80 @@ impl<'a> Stepper<'a> {
         })
     }
 
-    /// Solves S delta = -r in O(n) for the tangent
-    /// S = A + w g g_h^T, A = (1 - a_m) M(u) + (1 - a_f)(gamma dt C_s + beta dt^2 K_s),
-    /// w = (1 - a_f)(beta dt^2 k_m + gamma dt c_m) in contact: A is block diagonal
-    /// with one arrow-shaped 3 x 3 block per gear (the unbalance couples x and y
-    /// to the rotation only), solved by eliminating the translations; the rank-one
-    /// mesh term by Sherman-Morrison.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn solve_tangent(
+    /// Solves S delta = -r in O(n) for the tangent S = A + w g g_h^T,
+    /// A = (1 - a_m) M(u) + (1 - a_f)(gamma dt C_s + beta dt^2 K_s),
+    /// w = (1 - a_f)(beta dt^2 k_m + gamma dt c_m) in contact: A is block
+    /// diagonal with one arrow-shaped 3 x 3 block per gear (the unbalance
+    /// couples x and y to the rotation only), the rank-one mesh term by
+    /// Sherman-Morrison ([`newmark`]).
+    fn solve_tangent(
         &self,
         t: f64,
         u: &Vec6,
         ms: &MeshState,
-        cm: f64,
-        cf: f64,
-        cg: f64,
-        ck: f64,
+        s: &Scheme,
         r: &Vec6,
     ) -> Option<Vec6> {
         let p = &self.model.params;
         let me = self.model.unbalance_moments();
+        let (cm, cf) = (1.0 - s.am, 1.0 - s.af);
         let mut d = [0.0; NDOF];
+        let mut dinv = [0.0; NDOF];
         for i in 0..NDOF {
-            d[i] = cm * self.mass_diag[i] + cf * (ck * self.ks[i] + cg * self.cs[i]);
-        }
-        if me == [0.0; 2] {
-            // No unbalance: A is diagonal.
-            let mut dinv = [0.0; NDOF];
-            for i in 0..NDOF {
-                if d[i] == 0.0 || !d[i].is_finite() {
-                    return None;
-                }
-                dinv[i] = 1.0 / d[i];
-            }
-            let mut x = [0.0; NDOF];
-            for i in 0..NDOF {
-                x[i] = -r[i] * dinv[i];
-            }
-            if ms.contact != Contact::Separated {
-                let w = cf * (ck * ms.stiffness + cg * ms.damping);
-                let (mut gx, mut gy) = (0.0, 0.0);
-                for i in 0..NDOF {
-                    gx += ms.grad_h[i] * x[i];
-                    gy += ms.grad_h[i] * ms.grad[i] * dinv[i];
-                }
-                let den = 1.0 + w * gy;
-                if den == 0.0 || !den.is_finite() {
-                    return None;
-                }
-                let f = w * gx / den;
-                for i in 0..NDOF {
-                    x[i] -= f * ms.grad[i] * dinv[i];
-                }
-            }
-            return Some(x);
-        }
-        // Arrow couplings (x-th, y-th) per gear.
-        let mut pq = [[0.0; 2]; 2];
-        for k in 0..2 {
-            if me[k] != 0.0 {
-                let th = p.speeds[k] * t + u[3 * k + 2] + p.unbalance[k].phase;
-                let (s, c) = th.sin_cos();
-                pq[k] = [-cm * me[k] * s, cm * me[k] * c];
-            }
-        }
-        let arrow = |b: &Vec6| -> Option<Vec6> {
-            let mut x = [0.0; NDOF];
-            for k in 0..2 {
-                let o = 3 * k;
-                let [pp, qq] = pq[k];
-                let (dx, dy, dz) = (d[o], d[o + 1], d[o + 2]);
-                let schur = dz - pp * pp / dx - qq * qq / dy;
-                if dx == 0.0 || dy == 0.0 || schur == 0.0 || !schur.is_finite() {
-                    return None;
-                }
-                let z = (b[o + 2] - pp * b[o] / dx - qq * b[o + 1] / dy) / schur;
-                x[o] = (b[o] - pp * z) / dx;
-                x[o + 1] = (b[o + 1] - qq * z) / dy;
-                x[o + 2] = z;
-            }
-            Some(x)
-        };
-        let mut x = arrow(&r.map(|v| -v))?;
-        if ms.contact != Contact::Separated {
-            let w = cf * (ck * ms.stiffness + cg * ms.damping);
-            let ag = arrow(&ms.grad)?;
-            let gx: f64 = (0..NDOF).map(|i| ms.grad_h[i] * x[i]).sum();
-            let gy: f64 = (0..NDOF).map(|i| ms.grad_h[i] * ag[i]).sum();
-            let den = 1.0 + w * gy;
-            if den == 0.0 || !den.is_finite() {
+            d[i] = cm * self.mass_diag[i] + cf * (s.ck * self.ks[i] + s.cg * self.cs[i]);
+            if d[i] == 0.0 || !d[i].is_finite() {
                 return None;
             }
-            let f = w * gx / den;
-            for i in 0..NDOF {
-                x[i] -= f * ag[i];
-            }
+            dinv[i] = 1.0 / d[i];
         }
-        Some(x)
+        // A^-1 b gear by gear: the arrow block, with couplings (pp, qq) =
+        // (1 - a_m) m e (-sin, cos) of the gear's angle (zero without unbalance).
+        let mut blocks = [((0.0, 0.0), (0.0, 0.0), 0.0); 2];
+        for k in 0..2 {
+            let o = 3 * k;
+            let pq = if me[k] != 0.0 {
+                let th = p.speeds[k] * t + u[o + 2] + p.unbalance[k].phase;
+                let (sn, cs) = th.sin_cos();
+                (-cm * me[k] * sn, cm * me[k] * cs)
+            } else {
+                (0.0, 0.0)
+            };
+            let schur_inv = newmark::schur_inverse(d[o + 2], pq, (dinv[o], dinv[o + 1]));
+            if !schur_inv.is_finite() {
+                return None;
+            }
+            blocks[k] = (pq, (pq.0 * dinv[o], pq.1 * dinv[o + 1]), schur_inv);
+        }
+        let solve = |b: &Vec6| -> Vec6 {
+            let mut x = [0.0; NDOF];
+            for (k, &(pq, pqi, schur_inv)) in blocks.iter().enumerate() {
+                let o = 3 * k;
+                let xk = newmark::arrow::<f64, Separate>(
+                    pq,
+                    pqi,
+                    schur_inv,
+                    (dinv[o], dinv[o + 1]),
+                    [b[o], b[o + 1], b[o + 2]],
+                );
+                x[o..o + 3].copy_from_slice(&xk);
+            }
+            x
+        };
+        let pv = solve(&r.map(|v| -v));
+        if ms.contact == Contact::Separated {
+            return Some(pv);
+        }
+        let w = cf * (s.ck * ms.stiffness + s.cg * ms.damping);
+        let ag = solve(&ms.grad);
+        let dot = |x: &Vec6| (0..NDOF).map(|i| ms.grad_h[i] * x[i]).sum::<f64>();
+        let den = 1.0 + w * dot(&ag);
+        if den == 0.0 || !den.is_finite() {
+            return None;
+        }
+        let lambda = newmark::rank_one_lambda::<f64, Separate>(w, dot(&pv), 0.0, dot(&ag), 1.0);
+        Some(std::array::from_fn(|i| {
+            newmark::correction::<f64, Separate>(lambda, pv[i], ag[i])
+        }))
     }
 
     /// Local error estimate of a step (m).
@@ -272,18 +250,13 @@ impl<'a> Stepper<'a> {
     }
 }
 
-pub(super) fn check_runaway(settings: &Settings, out: &StepOut, t: f64, step: u64) -> Result<()> {
-    let lim = settings.runaway_limit;
-    let u = &out.u;
-    if [u[0], u[1], u[3], u[4], out.ms.h]
-        .iter()
-        .any(|x| x.abs() > lim)
-    {
+pub(super) fn check_runaway(settings: &Settings, out: &Step, t: f64, step: u64) -> Result<()> {
+    if newmark::runaway(&out.u, out.ms.h, settings.runaway_limit) {
         return Err(Error::Runaway {
-            limit: lim,
+            limit: settings.runaway_limit,
             time: t,
             step,
-            state: *u,
+            state: out.u,
         });
     }
     Ok(())

@@ -182,6 +182,19 @@ pub struct GearPairModel {
 
 impl GearPairModel {
     /// Checks the inputs and precomputes the constants.
+    ///
+    /// ```
+    /// use geardyn::model::{GearPairModel, MeshLaw};
+    /// let mut params = geardyn::presets::paper_system(1, MeshLaw::Exact);
+    /// let model = GearPairModel::new(params.clone())?;
+    /// // Nominal mesh frequency Omega_p z_p (rad/s) of the paper's 21-tooth pinion.
+    /// assert!((model.mesh_frequency() - 21.0 * params.speeds[0]).abs() < 1e-9);
+    /// // A negative damping ratio is refused, naming the field.
+    /// params.mesh_damping_ratio = -0.1;
+    /// let e = GearPairModel::new(params).unwrap_err();
+    /// assert_eq!(e.field(), Some("mesh.damping_ratio"));
+    /// # Ok::<(), geardyn::Error>(())
+    /// ```
     pub fn new(params: SystemParams) -> Result<Self> {
         let names = ["pinion", "gear"];
         for (i, s) in params.supports.iter().enumerate() {
@@ -309,6 +322,19 @@ impl GearPairModel {
     /// Nominal mesh frequency Omega_p z_p (rad/s).
     pub fn mesh_frequency(&self) -> f64 {
         self.params.speeds[0].abs() * self.params.pair.pinion.teeth as f64
+    }
+
+    /// The factor f of the mesh damping c_m = f sqrt(k_m) (sqrt(kg)), paper eq. 6:
+    /// f = 2 zeta sqrt(J_p J_g / (J_g r_bp^2 + J_p r_bg^2)), zeta = `params.mesh_damping_ratio`.
+    pub fn mesh_damping_factor(&self) -> f64 {
+        self.damping_factor
+    }
+
+    /// The diagonal of the mass matrix without the unbalance couplings: m, m,
+    /// J + m e^2 of the pinion, then of the gear (kg, kg m^2).
+    pub fn mass_diagonal(&self) -> Vec6 {
+        let (m, j, me2) = (self.mass, self.inertia, self.me2);
+        [m[0], m[0], j[0] + me2[0], m[1], m[1], j[1] + me2[1]]
     }
 
     /// Mesh damping c_m for a mesh stiffness k (N s/m), paper eq. 6.

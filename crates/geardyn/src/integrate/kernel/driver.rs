@@ -3,11 +3,12 @@
 //! progress, and the parking of lanes that stopped.
 
 use super::engine::{pack, Engine, Scratch};
-use super::lane::{Lane, Mask};
 use super::LaneIo;
 use super::State;
 use crate::error::Error;
 use crate::fastmath::MulAdd;
+use crate::integrate::lane::{Lane, Mask};
+use crate::integrate::newmark;
 use crate::integrate::Settings;
 use crate::integrate::{count_contact, record};
 use crate::model::{Contact, Vec6, NDOF};
@@ -68,7 +69,7 @@ impl<L: Lane> Engine<'_, '_, L> {
             ag: [zero; NDOF],
         };
         let lane_of = |x: &[L; NDOF], l: usize| -> Vec6 { std::array::from_fn(|i| x[i].get(l)) };
-        let dt = self.dt;
+        let dt = self.scheme.dt;
         let lim = L::splat(settings.runaway_limit);
         // Countdowns instead of m % k (a 64-bit division per step).
         let mut to_record = settings.record_every;
@@ -142,13 +143,7 @@ impl<L: Lane> Engine<'_, '_, L> {
                 }
             }
             // Runaway: x or y of either gear, or h, beyond the limit.
-            let run_away = h
-                .abs()
-                .gt(lim)
-                .or(u[0].abs().gt(lim))
-                .or(u[1].abs().gt(lim))
-                .or(u[3].abs().gt(lim))
-                .or(u[4].abs().gt(lim));
+            let run_away = newmark::runaway(u, h, lim);
             if run_away.any() {
                 for (l, o) in io.iter_mut().enumerate() {
                     if run_away.test(l) && o.live {

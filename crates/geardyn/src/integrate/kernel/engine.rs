@@ -2,35 +2,22 @@
 //! per-simulation constants side by side, the geometry, the stiffness and the
 //! correction of one iteration, and one step.
 
-use super::lane::{Lane, Mask};
+use super::constants::Constants;
 use super::lookup::{pem_stiffness, Interval, PemLookup};
 use super::rotors::Rotors;
 use super::surrogate::{eval_geometry, eval_taylor, GEO_HALF_WIDTH, NODES, NQ};
 use super::{Sim, Stiff, BACK_MARGIN};
 use crate::fastmath::{self, MulAdd};
-use crate::model::{Vec6, NDOF};
+use crate::integrate::lane::{Lane, Mask};
+use crate::integrate::newmark::{self, Scheme};
+use crate::model::NDOF;
 use crate::stiffness::MAX_PAIRS;
 
-/// The per-simulation constants side by side, one lane each.
+/// The per-simulation constants side by side, one lane each, with the
+/// lanes' local geometry.
 pub(super) struct Pack<L: Lane> {
-    pub(super) inv_d0: L,
-    pub(super) rb: [L; 2],
-    pub(super) half_backlash: L,
-    pub(super) rot_rate_offset: L,
-    pub(super) speeds: [L; 2],
-    /// The square of the damping factor f of c_m = f sqrt(k_m).
-    pub(super) damping_sq: L,
-    /// d_0 sin alpha_0 (m).
-    pub(super) line0: L,
-    pub(super) mass: [L; NDOF],
-    pub(super) ks: [L; NDOF],
-    pub(super) cs: [L; NDOF],
-    pub(super) fext: [L; NDOF],
-    pub(super) dinv: [L; NDOF],
-    pub(super) x_weights: [L; NDOF],
-    pub(super) me: [L; 2],
-    pub(super) gravity: [L; 2],
-    pub(super) schur_const: [L; 2],
+    /// The constants of each lane.
+    pub(super) c: Constants<L>,
     /// The centre of each lane's [`Taylor`] polynomials, their half width.
     pub(super) ex_t: L,
     pub(super) ey_t: L,
@@ -46,15 +33,19 @@ pub(super) struct Pack<L: Lane> {
     pub(super) is_cubic: L::M,
 }
 
+impl<L: Lane> std::ops::Deref for Pack<L> {
+    type Target = Constants<L>;
+    fn deref(&self) -> &Constants<L> {
+        &self.c
+    }
+}
+
 /// The loop over the lanes of `L`.
 pub(super) struct Engine<'l, 'a, L: Lane> {
     pub(super) lanes: &'l mut [Sim<'a>],
     pub(super) p: Pack<L>,
     // The same in every lane (a batch only groups such simulations).
-    pub(super) dt: f64,
-    pub(super) half_dt2: f64,
-    pub(super) ck: f64,
-    pub(super) cg: f64,
+    pub(super) scheme: Scheme,
     pub(super) paper: bool,
     pub(super) unbalance: bool,
     pub(super) has_ste: bool,
@@ -121,32 +112,11 @@ pub(super) fn reload<T>(x: &mut T) {
 
 /// One step's outcome, lane by lane: contact, h, iterations and whether the
 /// kernel took the step (else the reference stepper must).
-pub(super) struct StepOut<L: Lane> {
+pub(super) struct LaneStep<L: Lane> {
     pub(super) drive: L::M,
     pub(super) h: L,
     pub(super) iters: [u32; 4],
     pub(super) ok: L::M,
-}
-
-#[inline(always)]
-pub(super) fn gather<L: Lane>(lanes: &[Sim], f: impl Fn(&Sim) -> f64) -> L {
-    let mut x = L::splat(0.0);
-    for (l, k) in lanes.iter().enumerate() {
-        x.put(l, f(k));
-    }
-    x
-}
-
-#[inline(always)]
-pub(super) fn gather6<L: Lane>(lanes: &[Sim], f: impl Fn(&Sim) -> Vec6) -> [L; NDOF] {
-    let mut x = [L::splat(0.0); NDOF];
-    for (l, k) in lanes.iter().enumerate() {
-        let v = f(k);
-        for i in 0..NDOF {
-            x[i].put(l, v[i]);
-        }
-    }
-    x
 }
 
 impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
@@ -155,15 +125,12 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let k0 = &lanes[0];
         let p = pack(lanes);
         let mut e = Engine {
-            dt: k0.dt,
-            half_dt2: k0.half_dt2,
-            ck: k0.ck,
-            cg: k0.cg,
+            scheme: k0.scheme,
             paper: k0.paper,
             unbalance: lanes.iter().any(|k| k.unbalance),
             has_ste: lanes.iter().any(|k| k.has_ste),
             other_stiffness: matches!(k0.stiff, Stiff::Other(_)),
-            schur_is_const: k0.schur_inv_const.map(|c| c.is_some()),
+            schur_is_const: k0.schur_is_const,
             max_iter: k0.max_iter,
             pem: match &k0.stiff {
                 Stiff::Pem(t) => Some(t.clone()),
@@ -262,30 +229,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         (s, c)
     }
 
-    /// Solves gear `i`'s arrow-shaped block of A x = b (unbalance couplings)
-    /// for its three unknowns, with the couplings (pp, qq) = (-me sin, me cos)
-    /// of the gear's angle, (pp, qq) times the x and y diagonal's inverses, and
-    /// the inverse Schur complement. (With me = 0 it gives b times the
-    /// diagonal's inverse exactly.)
-    #[inline(always)]
-    pub(super) fn arrow<A: MulAdd>(
-        &self,
-        i: usize,
-        (pp, qq): (L, L),
-        (ppi, qqi): (L, L),
-        schur_inv: L,
-        b: [L; 3],
-    ) -> [L; 3] {
-        let o = 3 * i;
-        let (ix, iy) = (self.p.dinv[o], self.p.dinv[o + 1]);
-        let z = L::fma::<A>(-ppi, b[0], L::fma::<A>(-qqi, b[1], b[2])) * schur_inv;
-        [
-            L::fma::<A>(-pp, z, b[0]) * ix,
-            L::fma::<A>(-qq, z, b[1]) * iy,
-            z,
-        ]
-    }
-
     /// The linear part P = A^-1 (fext - M a1 - C v1 - K u1 + unbalance terms)
     /// of the Newton correction and A^-1 g, with A the tangent without the
     /// mesh (diagonal, or arrow-shaped with unbalance), into `out`; gear by
@@ -367,17 +310,16 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             // Equal x and y support terms: pp^2 + qq^2 = me^2, a constant.
             p.schur_const[I]
         } else {
-            let ck = L::splat(self.ck);
-            let cg = L::splat(self.cg);
-            let schur = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2]
-                - pp * pp * p.dinv[o]
-                - qq * qq * p.dinv[o + 1];
-            L::splat(1.0) / schur
+            let ck = L::splat(self.scheme.ck);
+            let cg = L::splat(self.scheme.cg);
+            let d_theta = p.mass[o + 2] + ck * p.ks[o + 2] + cg * p.cs[o + 2];
+            newmark::schur_inverse(d_theta, (pp, qq), (p.dinv[o], p.dinv[o + 1]))
         };
         let pq = (pp, qq);
         let pqi = (pp * p.dinv[o], qq * p.dinv[o + 1]);
-        let x = self.arrow::<A>(I, pq, pqi, schur_inv, b);
-        let y = self.arrow::<A>(I, pq, pqi, schur_inv, [g[o], g[o + 1], g[o + 2]]);
+        let dinv = (p.dinv[o], p.dinv[o + 1]);
+        let x = newmark::arrow::<L, A>(pq, pqi, schur_inv, dinv, b);
+        let y = newmark::arrow::<L, A>(pq, pqi, schur_inv, dinv, [g[o], g[o + 1], g[o + 2]]);
         out.p[o..o + 3].copy_from_slice(&x);
         out.ag[o..o + 3].copy_from_slice(&y);
     }
@@ -399,7 +341,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         active: L::M,
         scratch: &mut Scratch<L>,
     ) -> Iteration<L> {
-        let t = m as f64 * self.dt;
+        let t = m as f64 * self.scheme.dt;
         let tl = L::splat(t);
         let zero = L::splat(0.0);
         let ex = (u1[3] - u1[0]) * self.p.inv_d0;
@@ -518,7 +460,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // kd F = kn h + kd c_m h' (with kd = 1, the quantities themselves).
         let kn = kn;
         let kdc = (kn * (kd * p.damping_sq)).max(zero).sqrt();
-        let wk = L::fma::<A>(L::splat(self.cg), kdc, L::splat(self.ck) * kn);
+        let wk = L::fma::<A>(L::splat(self.scheme.cg), kdc, L::splat(self.scheme.ck) * kn);
         let hd = L::fma::<A>(
             hvx,
             v1[0] - v1[3],
@@ -549,7 +491,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         }
         let ghp = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.p);
         let gy = gh_dot::<L, A>([ghx, ghy, rb0, rb1], &scratch.ag);
-        let lambda = L::fma::<A>(wk, ghp, force) / L::fma::<A>(wk, gy, kd);
+        let lambda = newmark::rank_one_lambda::<L, A>(wk, ghp, force, gy, kd);
         if L::N > 1 {
             // The update reads P and A^-1 g again rather than keep them.
             reload(scratch);
@@ -574,16 +516,11 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         new: &mut [[L; NDOF]; 3],
         scratch: &mut Scratch<L>,
         m: u64,
-    ) -> StepOut<L> {
-        let (dt, hdt2) = (L::splat(self.dt), L::splat(self.half_dt2));
-        let (ck, cg) = (L::splat(self.ck), L::splat(self.cg));
-        let one = L::splat(1.0);
+    ) -> LaneStep<L> {
+        let s = self.scheme;
         let [u, v, a] = start;
         let [u1, v1, a1] = new;
-        for i in 0..NDOF {
-            u1[i] = L::fma::<A>(hdt2, a[i], L::fma::<A>(dt, v[i], u[i]));
-            v1[i] = L::fma::<A>(dt, a[i], v[i]);
-        }
+        newmark::predict::<L, A>(&s, [u, v, a], u1, v1);
         let mut active = L::M::yes();
         let mut done = L::M::no();
         let mut iters = [0u32; 4];
@@ -592,16 +529,14 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
         let mut converged = L::M::yes();
         for i in 0..NDOF {
-            let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
-            converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
-            u1[i] = L::fma::<A>(ck, x, u1[i]);
-            v1[i] = L::fma::<A>(cg, x, v1[i]);
-            a1[i] = a[i] + x;
+            let x = newmark::correction::<L, A>(it.lambda, scratch.p[i], scratch.ag[i]);
+            converged = converged.and(newmark::within(x, self.p.x_weights[i]));
+            newmark::correct::<L, A>(&s, None, i, x, a[i], [&mut *u1, &mut *v1, &mut *a1]);
         }
         // The common step of a batch: every lane converged in the kernel at
         // once. (Not for single runs, whose loop came out slower with it.)
         if L::N > 1 && converged.and(it.ok).all() {
-            return StepOut {
+            return LaneStep {
                 drive: it.drive,
                 h: it.h,
                 iters: [1; 4],
@@ -619,11 +554,11 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 lambda = it.lambda;
                 converged = L::M::yes();
                 for i in 0..NDOF {
-                    let x = L::fma::<A>(-it.lambda, scratch.ag[i], scratch.p[i]);
-                    converged = converged.and((x * self.p.x_weights[i]).abs().le(one));
-                    u1[i] = L::select(active, L::fma::<A>(ck, x, u1[i]), u1[i]);
-                    v1[i] = L::select(active, L::fma::<A>(cg, x, v1[i]), v1[i]);
-                    a1[i] = L::select(active, a1[i] + x, a1[i]);
+                    let x = newmark::correction::<L, A>(it.lambda, scratch.p[i], scratch.ag[i]);
+                    converged = converged.and(newmark::within(x, self.p.x_weights[i]));
+                    let from = a1[i];
+                    let iterate = [&mut *u1, &mut *v1, &mut *a1];
+                    newmark::correct::<L, A>(&s, Some(active), i, x, from, iterate);
                 }
                 drive = active.pick(it.drive, drive);
                 h = L::select(active, it.h, h);
@@ -639,7 +574,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             let mut finite = L::M::yes();
             if !converged.all() {
                 for i in 0..NDOF {
-                    let x = L::fma::<A>(-lambda, scratch.ag[i], scratch.p[i]);
+                    let x = newmark::correction::<L, A>(lambda, scratch.p[i], scratch.ag[i]);
                     finite = finite.and(x.is_finite());
                 }
             }
@@ -651,7 +586,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 L::M::yes()
             });
             if !active.any() {
-                return StepOut {
+                return LaneStep {
                     drive,
                     h,
                     iters,
@@ -667,31 +602,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
 /// is loaded separately).
 pub(super) fn pack<L: Lane>(lanes: &[Sim]) -> Pack<L> {
     Pack {
-        inv_d0: gather(lanes, |k| k.inv_d0),
-        rb: [gather(lanes, |k| k.rb[0]), gather(lanes, |k| k.rb[1])],
-        half_backlash: gather(lanes, |k| k.half_backlash),
-        rot_rate_offset: gather(lanes, |k| k.rot_rate_offset),
-        speeds: [
-            gather(lanes, |k| k.speeds[0]),
-            gather(lanes, |k| k.speeds[1]),
-        ],
-        damping_sq: gather(lanes, |k| k.damping_factor * k.damping_factor),
-        line0: gather(lanes, |k| k.shape.line0),
-        mass: gather6(lanes, |k| k.mass),
-        ks: gather6(lanes, |k| k.ks),
-        cs: gather6(lanes, |k| k.cs),
-        fext: gather6(lanes, |k| k.fext),
-        dinv: gather6(lanes, |k| k.dinv),
-        x_weights: gather6(lanes, |k| k.x_weights),
-        me: [gather(lanes, |k| k.me[0]), gather(lanes, |k| k.me[1])],
-        gravity: [
-            gather(lanes, |k| k.gravity[0]),
-            gather(lanes, |k| k.gravity[1]),
-        ],
-        schur_const: [
-            gather(lanes, |k| k.schur_inv_const[0].unwrap_or(0.0)),
-            gather(lanes, |k| k.schur_inv_const[1].unwrap_or(0.0)),
-        ],
+        c: Constants::gather(lanes.iter().map(|k| &k.c)),
         ex_t: L::splat(0.0),
         ey_t: L::splat(0.0),
         radius: L::splat(0.0),

@@ -2,10 +2,10 @@
 //! it: the candidate tooth pairs, their compliances from the per-tooth tables
 //! (the same cubic intervals as [`UniformTable::eval_by`]) and k_m as one fraction.
 
-use super::lane::{Lane, Mask};
 use crate::fastmath::MulAdd;
+use crate::integrate::lane::{Lane, Mask};
 use crate::stiffness::table::UniformTable;
-use crate::stiffness::MAX_PAIRS;
+use crate::stiffness::{MeshStiffness, PemTables, MAX_PAIRS};
 
 /// The potential-energy tables and the mesh constants the kernel's k_m needs.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +28,34 @@ pub(super) struct PemLookup {
     /// Candidate pairs base - p_b + j p_b, j = 0, 1, ..., with base in
     /// [start_0, start_0 + p_b): j - 1 < (end - start_0) / p_b.
     pub(super) candidates: usize,
+}
+
+impl PemLookup {
+    /// The lookup of `ms`, whose shape is the potential-energy tables `t`.
+    pub(super) fn new(ms: &MeshStiffness, t: &PemTables) -> Self {
+        let (pin, gear, hertz) = t.parts();
+        let mesh = &ms.mesh;
+        PemLookup {
+            pinion: pin.clone(),
+            gear: gear.clone(),
+            hertz,
+            start0: mesh.nominal_start,
+            base_pitch: mesh.base_pitch,
+            inv_base_pitch: mesh.inv_base_pitch,
+            pinion_base_radius: mesh.pinion_base_radius,
+            pinion_tip_roll: mesh.pinion_tip_roll,
+            gear_tip_roll: mesh.gear_tip_roll,
+            offset: ms.offset,
+            factor: ms.factor,
+            pinion_per_angle: mesh.pinion_base_radius * pin.raw().1,
+            gear_per_angle: mesh.pinion_base_radius * gear.raw().1,
+            candidates:
+                (((mesh.pinion_tip_roll - mesh.nominal_start) * mesh.inv_base_pitch).floor()
+                    as usize
+                    + 2)
+                .min(MAX_PAIRS + 2),
+        }
+    }
 }
 
 /// The interval of a uniform table that one candidate pair read last, lane by

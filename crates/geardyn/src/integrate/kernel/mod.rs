@@ -68,24 +68,26 @@
 //! runs both on the paper's cases, on the rectangular and transmission-error
 //! models and on a backlash-impact case.
 
+mod constants;
 mod driver;
 mod engine;
-mod lane;
 mod lookup;
 mod rotors;
 mod surrogate;
 #[cfg(test)]
 mod tests;
 
+use super::lane::Lane;
+pub(super) use super::lane::X4;
+use super::newmark::Scheme;
 use super::reference::Stepper;
-use super::{Kernel, RecordSink, Settings, Stats};
+use super::{Kernel, Method, RecordSink, Settings, Stats};
 use crate::error::Result;
 use crate::fastmath::{Fused, Separate};
 use crate::model::{Contact, GearPairModel, MeshLaw, Vec6, NDOF};
-use crate::stiffness::{MeshStiffness, StiffnessShape, MAX_PAIRS};
+use crate::stiffness::{MeshStiffness, StiffnessShape};
+use constants::Constants;
 use engine::Engine;
-use lane::Lane;
-pub(super) use lane::X4;
 use lookup::PemLookup;
 use rotors::Rotor;
 use surrogate::{fit_geometry, Shape, Taylor};
@@ -128,27 +130,12 @@ pub(super) struct Sim<'a> {
     paper: bool,
     unbalance: bool,
     has_ste: bool,
-    dt: f64,
-    half_dt2: f64,
-    ck: f64,
-    cg: f64,
+    scheme: Scheme,
+    /// The constants the Newton step reads.
+    c: Constants<f64>,
+    /// Per gear, whether [`Constants::schur_const`] holds its Schur complement.
+    schur_is_const: [bool; 2],
     shape: Shape,
-    inv_d0: f64,
-    rb: [f64; 2],
-    half_backlash: f64,
-    rot_rate_offset: f64,
-    speeds: [f64; 2],
-    damping_factor: f64,
-    mass: Vec6,
-    ks: Vec6,
-    cs: Vec6,
-    fext: Vec6,
-    /// 1 / (M + gamma dt C + beta dt^2 K), the diagonal of the tangent.
-    dinv: Vec6,
-    /// Newton stops when |x_i| w_i <= 1 for every i (w_i = weight / limit).
-    x_weights: Vec6,
-    me: [f64; 2],
-    gravity: [f64; 2],
     geo: LocalGeometry,
     /// The Taylor polynomials of `geo` that the loop evaluates.
     taylor: Taylor,
@@ -163,9 +150,6 @@ pub(super) struct Sim<'a> {
     cubic_from: Option<u64>,
     rotors: [Rotor; 2],
     stiff: Stiff,
-    /// Per gear with equal x and y diagonal terms, 1 / (d_th - me^2 / d_x): the
-    /// Schur complement of the arrow block does not depend on the angle then.
-    schur_inv_const: [Option<f64>; 2],
     max_iter: u32,
 }
 
@@ -180,23 +164,20 @@ impl<'a> Sim<'a> {
         start: &Vec6,
     ) -> Option<Self> {
         let p = &model.params;
-        let (gamma, beta) = match settings.method {
-            super::Method::Newmark { gamma, beta } => (gamma, beta),
-            _ => return None,
-        };
-        if settings.kernel != Kernel::Specialised || settings.adaptive.is_some() || !p.mesh_enabled
+        if !matches!(settings.method, Method::Newmark { .. })
+            || settings.kernel != Kernel::Specialised
+            || settings.adaptive.is_some()
+            || !p.mesh_enabled
         {
             return None;
         }
-        let dt = settings.dt;
+        let scheme = Scheme::new(&settings.method, settings.dt);
+        let (ck, cg) = (scheme.ck, scheme.cg);
         let rb = model.base_radii();
-        let rsum = rb[0] + rb[1];
         let d0 = p.pair.centre_distance;
-        let shape = Shape::new(rsum, d0);
+        let shape = Shape::new(rb[0] + rb[1], d0);
         let m = model.masses();
-        let j = model.inertias();
-        let me2 = model.unbalance_inertias();
-        let mass = [m[0], m[0], j[0] + me2[0], m[1], m[1], j[1] + me2[1]];
+        let mass = model.mass_diagonal();
         let g = p.gravity;
         let fext = [
             m[0] * g[0],
@@ -206,8 +187,6 @@ impl<'a> Sim<'a> {
             m[1] * g[1],
             p.load_torque,
         ];
-        let ck = beta * dt * dt;
-        let cg = gamma * dt;
         let (ks, cs) = model.support_matrices();
         let mut dinv = [0.0; NDOF];
         for i in 0..NDOF {
@@ -217,42 +196,21 @@ impl<'a> Sim<'a> {
             }
             dinv[i] = 1.0 / d;
         }
-        let ms = &p.stiffness;
-        let stiff = match &ms.shape {
-            StiffnessShape::PotentialEnergy(t) => {
-                let (pin, gear, hertz) = t.parts();
-                Stiff::Pem(PemLookup {
-                    pinion: pin.clone(),
-                    gear: gear.clone(),
-                    hertz,
-                    start0: ms.mesh.nominal_start,
-                    base_pitch: ms.mesh.base_pitch,
-                    inv_base_pitch: ms.mesh.inv_base_pitch,
-                    pinion_base_radius: ms.mesh.pinion_base_radius,
-                    pinion_tip_roll: ms.mesh.pinion_tip_roll,
-                    gear_tip_roll: ms.mesh.gear_tip_roll,
-                    offset: ms.offset,
-                    factor: ms.factor,
-                    pinion_per_angle: ms.mesh.pinion_base_radius * pin.raw().1,
-                    gear_per_angle: ms.mesh.pinion_base_radius * gear.raw().1,
-                    candidates: (((ms.mesh.pinion_tip_roll - ms.mesh.nominal_start)
-                        * ms.mesh.inv_base_pitch)
-                        .floor() as usize
-                        + 2)
-                    .min(MAX_PAIRS + 2),
-                })
-            }
-            _ => Stiff::Other(ms.clone()),
+        let stiff = match &p.stiffness.shape {
+            StiffnessShape::PotentialEnergy(t) => Stiff::Pem(PemLookup::new(&p.stiffness, t)),
+            _ => Stiff::Other(p.stiffness.clone()),
         };
         let me = model.unbalance_moments();
-        let schur_inv_const = [0, 1].map(|i| {
+        let schur_is_const = [0, 1].map(|i| dinv[3 * i] == dinv[3 * i + 1]);
+        let schur_const = [0, 1].map(|i| {
             let o = 3 * i;
-            (dinv[o] == dinv[o + 1]).then(|| {
+            if schur_is_const[i] {
                 1.0 / (mass[o + 2] + ck * ks[o + 2] + cg * cs[o + 2] - me[i] * me[i] * dinv[o])
-            })
+            } else {
+                0.0
+            }
         });
         let paper = p.mesh_law == MeshLaw::Paper;
-        let x_limit = stepper.tol / ck;
         // The local geometry about the start (about the nominal centres if
         // the start is out of range).
         let ex = (start[3] - start[0]) / d0;
@@ -261,45 +219,47 @@ impl<'a> Sim<'a> {
         let (ex, ey) = if ok { (ex, ey) } else { (0.0, 0.0) };
         let geo = fit_geometry(&shape, paper, p.half_backlash, ex, ey);
         let taylor = geo.taylor(ex, ey)?;
-        let kernel = Sim {
-            schur_inv_const,
-            model,
-            paper,
-            unbalance: me != [0.0; 2],
-            has_ste: !matches!(p.ste, crate::model::StaticTransmissionError::None),
-            dt,
-            half_dt2: 0.5 * dt * dt,
-            ck,
-            cg,
+        let f = model.mesh_damping_factor();
+        let c = Constants {
             inv_d0: 1.0 / d0,
             rb,
             half_backlash: p.half_backlash,
             rot_rate_offset: rb[0] * p.speeds[0] + rb[1] * p.speeds[1],
             speeds: p.speeds,
-            damping_factor: model.mesh_damping(1.0),
+            damping_sq: f * f,
+            line0: shape.line0,
             mass,
             ks,
             cs,
             fext,
             dinv,
-            x_weights: stepper.weights.map(|w| w / x_limit),
+            x_weights: scheme.convergence_weights(&stepper.weights, stepper.tol),
             me,
             gravity: g,
+            schur_const,
+        };
+        Some(Sim {
+            model,
+            paper,
+            unbalance: me != [0.0; 2],
+            has_ste: !matches!(p.ste, crate::model::StaticTransmissionError::None),
+            scheme,
+            c,
+            schur_is_const,
+            shape,
             geo,
             taylor,
             cubic_mode: false,
             last_move: 0,
             strikes: 0,
             cubic_from: None,
-            shape,
             rotors: [
-                Rotor::new(p.speeds[0], p.unbalance[0].phase, dt),
-                Rotor::new(p.speeds[1], p.unbalance[1].phase, dt),
+                Rotor::new(p.speeds[0], p.unbalance[0].phase, settings.dt),
+                Rotor::new(p.speeds[1], p.unbalance[1].phase, settings.dt),
             ],
             stiff,
             max_iter: stepper.max_iter,
-        };
-        Some(kernel)
+        })
     }
 
     /// Whether `self` and `other` can share a batch: the same mesh law, the
@@ -315,9 +275,8 @@ impl<'a> Sim<'a> {
         };
         self.paper == other.paper
             && same_stiffness
-            && self.dt == other.dt
-            && self.schur_inv_const.map(|c| c.is_some())
-                == other.schur_inv_const.map(|c| c.is_some())
+            && self.scheme.dt == other.scheme.dt
+            && self.schur_is_const == other.schur_is_const
     }
 
     /// Moves the Taylor polynomials to (ex, ey) at step m, first fitting the
@@ -337,7 +296,7 @@ impl<'a> Sim<'a> {
             return false;
         }
         let refit = |k: &mut Self| {
-            k.geo = fit_geometry(&k.shape, k.paper, k.half_backlash, ex, ey);
+            k.geo = fit_geometry(&k.shape, k.paper, k.c.half_backlash, ex, ey);
         };
         if self.cubic_mode {
             refit(self);

@@ -1,9 +1,9 @@
 //! cos and sin of each gear's nominal angle Omega t + phase, advanced by a
 //! rotation each step and recomputed exactly every [`RESYNC`] steps.
 
-use super::lane::Lane;
 use super::Sim;
 use crate::fastmath::MulAdd;
+use crate::integrate::lane::Lane;
 
 /// Steps between exact recomputations of the unbalance angles' cosine and sine.
 pub(super) const RESYNC: u64 = 64;
@@ -46,7 +46,7 @@ pub(super) struct Rotors<L: Lane> {
 impl<L: Lane> Rotors<L> {
     pub(super) fn new(lanes: &[Sim]) -> Self {
         let rotors: Vec<[Rotor; 2]> = lanes.iter().map(|k| k.rotors).collect();
-        Self::of(&rotors, lanes[0].dt)
+        Self::of(&rotors, lanes[0].scheme.dt)
     }
 
     /// The rotors of each lane, for steps of `dt`.

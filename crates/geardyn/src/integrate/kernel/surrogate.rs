@@ -3,8 +3,8 @@
 //! displacement (e_x, e_y), fitted at Chebyshev nodes ([`LocalGeometry`]), and
 //! their Taylor polynomials that a step evaluates ([`Taylor`]).
 
-use super::lane::Lane;
 use crate::fastmath::MulAdd;
+use crate::integrate::lane::Lane;
 
 /// Total degree of the local geometry polynomials in (e_x, e_y).
 pub const GEO_DEGREE: usize = 3;

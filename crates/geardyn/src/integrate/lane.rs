@@ -3,6 +3,16 @@
 //! so a lane's results equal a single run's bit for bit; the four lanes are
 //! written out, so that inside the AVX copy of the loop each operation can
 //! become one vector instruction.
+//!
+//! Why not `simba` or `wide`: the loop's vector copy is compiled with
+//! `#[target_feature(enable = "avx,fma")]` and chosen at run time, so that one
+//! binary runs on any x86-64 processor. `wide::f64x4` picks its instructions
+//! by `cfg(target_feature)` at compile time (SSE2 pairs in a default build),
+//! and `simba`'s stable SIMD types wrap `wide`'s. The kernel also needs what
+//! neither offers: a multiply-add whose rounding follows the copy of the loop
+//! ([`MulAdd`]: fused in the FMA copy, separate in the other, the same in
+//! every lane as in a single run), and a table row gathered per lane
+//! ([`Lane::rows`]). The lane type is the interface the loop needs and no more.
 
 use crate::fastmath::MulAdd;
 use std::ops::{Add, Div, Mul, Neg, Sub};
