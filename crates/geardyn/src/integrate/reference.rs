@@ -11,6 +11,9 @@ use crate::fastmath::Separate;
 use crate::linalg::solve_in_place;
 use crate::model::{Contact, GearPairModel, MeshState, Vec6, NDOF};
 
+/// How many times [`Stepper::step_or_halve`] may halve a failed step.
+pub(super) const HALVINGS: u32 = 10;
+
 /// One accepted or tried step of the reference stepper.
 pub(super) struct Step {
     pub(super) u: Vec6,
@@ -163,6 +166,53 @@ impl<'a> Stepper<'a> {
             ms,
             iters,
         })
+    }
+
+    /// One step of dt as [`Stepper::step`], where Newton fails (no
+    /// convergence, a singular tangent, a non-finite value) taken as two
+    /// steps of dt / 2, each of them the same way, down to dt / 2^[`HALVINGS`]:
+    /// the state at t0 + dt is that of the shorter steps and the iterations
+    /// are theirs summed. Newton cycles near a jump of the mesh stiffness
+    /// (where the residual is discontinuous) by a correction of order
+    /// c_k = beta dt^2 times the acceleration's jump, which halving divides by
+    /// four. The fixed-step runs keep their grid of dt; the error is the
+    /// shortest step's where even that fails.
+    pub(super) fn step_or_halve(
+        &self,
+        t0: f64,
+        dt: f64,
+        u: &Vec6,
+        v: &Vec6,
+        a: &Vec6,
+        step: u64,
+    ) -> Result<Step> {
+        self.halving(t0, dt, u, v, a, step, 0)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn halving(
+        &self,
+        t0: f64,
+        dt: f64,
+        u: &Vec6,
+        v: &Vec6,
+        a: &Vec6,
+        step: u64,
+        depth: u32,
+    ) -> Result<Step> {
+        match self.step(t0, dt, u, v, a, step) {
+            Err(e) if e.is_step_failure() && depth < HALVINGS => {
+                let h = 0.5 * dt;
+                let first = self.halving(t0, h, u, v, a, step, depth + 1)?;
+                let second =
+                    self.halving(t0 + h, h, &first.u, &first.v, &first.a, step, depth + 1)?;
+                Ok(Step {
+                    iters: first.iters + second.iters,
+                    ..second
+                })
+            }
+            other => other,
+        }
     }
 
     /// Solves S delta = -r in O(n) for the tangent S = A + w g g_h^T,
