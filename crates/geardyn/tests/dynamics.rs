@@ -80,8 +80,8 @@ fn static_deflections_match_a_hand_calculation() {
                 DOF_NAMES[i]
             );
         }
-        // The mean stiffness carries the mean force.
-        let (_, _, km) = p.stiffness.extremes(p.pair.centre_distance, 4096);
+        // The mean stiffness at the loaded centre distance carries the mean force.
+        let (_, _, km) = p.stiffness.extremes(ms.centre_distance, 4096);
         let ms_mean = m.mesh_state(0.0, &u, &[0.0; 6], Some(km));
         assert!((ms_mean.force - f).abs() < 1e-9 * f);
         assert_eq!(ms_mean.contact, Contact::Drive);
@@ -938,4 +938,42 @@ fn the_default_newton_tolerance_costs_no_accuracy() {
         worst <= DEFAULT_NEWTON_TOLERANCE,
         "displacements differ by {worst:e} m"
     );
+}
+
+/// The static start is the equilibrium of the model at its own loaded centre
+/// distance: the mean mesh stiffness is that of the window at the loaded
+/// centre distance (0.8 % below the nominal one's for the paper's pair), not
+/// the nominal one's.
+#[test]
+fn static_equilibrium_uses_the_loaded_centre_distance() {
+    for law in [MeshLaw::Paper, MeshLaw::Exact] {
+        for sim in [1, 5] {
+            let m = model(paper_system(sim, law)).without_excitation();
+            let u = static_equilibrium(&m).unwrap();
+            let zero = [0.0; NDOF];
+            let d = m.mesh_state(0.0, &u, &zero, None).centre_distance;
+            let k_loaded = m.params.stiffness.extremes(d, 4096).2;
+            let k_nominal = m
+                .params
+                .stiffness
+                .extremes(m.params.pair.centre_distance, 4096)
+                .2;
+            assert!(
+                (k_loaded / k_nominal - 1.0).abs() > 1e-3,
+                "{k_loaded} vs {k_nominal}"
+            );
+            let mut r = [0.0; NDOF];
+            m.residual(0.0, &u, &zero, &zero, Some(k_loaded), &mut r);
+            // Forces against the mean mesh force T_p / r_bp (N); torques over r_b.
+            let rb = m.base_radii();
+            let f = m.params.drive_torque / rb[0];
+            for (i, ri) in r.iter().enumerate() {
+                let scale = if i % 3 == 2 { f * rb[i / 3] } else { f };
+                // The pinion's rotation is the reference and not solved for.
+                if i != 2 {
+                    assert!(ri.abs() < 1e-9 * scale, "{law:?} sim {sim}: r[{i}] = {ri}");
+                }
+            }
+        }
+    }
 }

@@ -31,15 +31,17 @@ pub(super) fn rotation_weights(model: &GearPairModel) -> Vec6 {
 }
 
 /// Static equilibrium under the mean load: supports, gravity, torques and the
-/// drive-flank mesh force with the mean mesh stiffness; the pinion angle is the
-/// reference (phi_p = 0). Errors if the torques do not balance through the ratio.
+/// drive-flank mesh force with the mean mesh stiffness at the equilibrium's
+/// own (loaded) centre distance, the contact window the model uses there; the
+/// pinion angle is the reference (phi_p = 0). Errors if the torques do not
+/// balance through the ratio.
 pub fn static_equilibrium(model: &GearPairModel) -> Result<Vec6> {
     let p = &model.params;
     let rb = model.base_radii();
     let quiet = model.without_excitation();
     let zero = [0.0; NDOF];
     let (ks, _) = model.support_matrices();
-    let (k_mean, balance_torque) = if p.mesh_enabled {
+    let (mut k_mean, balance_torque) = if p.mesh_enabled {
         let (_, _, k_mean) = p.stiffness.extremes(p.pair.centre_distance, 4096);
         (k_mean, p.drive_torque * rb[1] / rb[0])
     } else {
@@ -81,9 +83,24 @@ pub fn static_equilibrium(model: &GearPairModel) -> Result<Vec6> {
     let weights = rotation_weights(model);
     let unknowns = [0usize, 1, 3, 4, 5];
     let f_mean = p.drive_torque / rb[0];
+    let mut k_distance = p.pair.centre_distance;
     for _iter in 0..100 {
         let mut r = [0.0; NDOF];
         let mut ms = quiet.residual(0.0, &u, &zero, &zero, Some(k_mean), &mut r);
+        if ms.centre_distance != k_distance {
+            // The mean stiffness of the window at this iterate's centre distance.
+            k_distance = ms.centre_distance;
+            k_mean = p.stiffness.extremes(k_distance, 4096).2;
+            if !(k_mean.is_finite() && k_mean > 0.0) {
+                return Err(Error::StaticEquilibrium {
+                    reason: format!(
+                        "no mean mesh stiffness at the centre distance {k_distance:e} m"
+                    ),
+                    state: u,
+                });
+            }
+            ms = quiet.residual(0.0, &u, &zero, &zero, Some(k_mean), &mut r);
+        }
         if ms.contact != Contact::Drive {
             // A step left drive contact: turn the gear back into it.
             u[5] += (ms.backlash + f_mean / k_mean - ms.dte) / rb[1];

@@ -458,7 +458,6 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         // term of lambda's fraction is multiplied by kd, so that lambda needs
         // one division and no other: kd w = ck kn + cg kd c_m and
         // kd F = kn h + kd c_m h' (with kd = 1, the quantities themselves).
-        let kn = kn;
         let kdc = (kn * (kd * p.damping_sq)).max(zero).sqrt();
         let wk = L::fma::<A>(L::splat(self.scheme.cg), kdc, L::splat(self.scheme.ck) * kn);
         let hd = L::fma::<A>(
