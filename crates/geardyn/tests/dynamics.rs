@@ -977,3 +977,17 @@ fn static_equilibrium_uses_the_loaded_centre_distance() {
         }
     }
 }
+
+/// A transmission error with a NaN phase is refused when the model is built,
+/// naming the field, rather than giving NaN results.
+#[test]
+fn a_nan_transmission_error_phase_is_refused() {
+    let mut p = paper_system(1, MeshLaw::Exact);
+    p.ste = StaticTransmissionError::Harmonic {
+        mesh_frequency: 26389.0,
+        amplitudes: vec![1e-6],
+        phases: vec![f64::NAN],
+    };
+    let e = GearPairModel::new(p).unwrap_err();
+    assert_eq!(e.field(), Some("ste.phases[0]"), "{e}");
+}

@@ -51,7 +51,7 @@ pub(super) fn simulate_adaptive(
     let n_records = (settings.duration / interval).round() as u64;
     let t_end = n_records as f64 * interval;
     if settings.record_every > 0 {
-        record(model, 0.0, &u, &v, &mut stats, sink)?;
+        record(model, (0.0, 0), &u, &v, &mut stats, sink)?;
     }
     let mesh = model.params.stiffness.mesh;
     let mut t = 0.0;
@@ -133,7 +133,7 @@ pub(super) fn simulate_adaptive(
         dt = (h * grow).clamp(ad.dt_min, ad.dt_max);
         if t >= t_rec {
             if settings.record_every > 0 {
-                record(model, t, &u, &v, &mut stats, sink)?;
+                record(model, (t, step), &u, &v, &mut stats, sink)?;
             }
             next_record += 1;
             if settings.progress_every > 0 {

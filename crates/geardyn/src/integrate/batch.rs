@@ -96,7 +96,7 @@ pub fn simulate_batch(
             };
             let mut result = Ok(());
             if real && settings.record_every > 0 {
-                result = record(models[i], 0.0, &state.0, &state.1, &mut stats, sink);
+                result = record(models[i], (0.0, 0), &state.0, &state.1, &mut stats, sink);
             }
             lanes.push(kernels[i].clone().expect("grouped models have a kernel"));
             states.push(state);

@@ -38,7 +38,7 @@ pub use settings::{
     Adaptive, Kernel, Method, Record, RecordSink, Settings, Stats, DEFAULT_NEWTON_TOLERANCE,
 };
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::model::{Contact, GearPairModel, Vec6};
 use adaptive::simulate_adaptive;
 use initial::start;
@@ -56,21 +56,33 @@ pub(crate) fn count_contact(stats: &mut Stats, last: &mut Contact, now: Contact)
     }
 }
 
+/// Records the state at time t (step `step`) into `sink`; a record with a
+/// value that is not finite ends the run instead ([`Error::NonFinite`] naming
+/// the channel), so that no run ends well with NaN in its results.
 pub(crate) fn record(
     model: &GearPairModel,
-    t: f64,
+    (t, step): (f64, u64),
     u: &Vec6,
     v: &Vec6,
     stats: &mut Stats,
     sink: &mut dyn RecordSink,
 ) -> Result<()> {
     let mesh = model.mesh_state(t, u, v, None);
-    sink.record(&Record {
+    let r = Record {
         t,
         u: *u,
         v: *v,
         mesh,
-    })?;
+    };
+    if let Some(channel) = r.non_finite_channel() {
+        return Err(Error::NonFinite {
+            quantity: format!("the recorded channel {channel}"),
+            time: t,
+            step,
+            state: *u,
+        });
+    }
+    sink.record(&r)?;
     stats.records += 1;
     Ok(())
 }
@@ -111,7 +123,7 @@ pub fn simulate(
     let ((mut u, mut v, mut a), mut last_contact) = start(model, &stepper, ic)?;
     let mut stats = Stats::default();
     if settings.record_every > 0 {
-        record(model, 0.0, &u, &v, &mut stats, sink)?;
+        record(model, (0.0, 0), &u, &v, &mut stats, sink)?;
     }
     if let Some(mut kernel) = kernel::Sim::new(model, settings, &stepper, &u) {
         kernel.run(kernel::Run {
@@ -140,7 +152,7 @@ pub fn simulate(
         a = out.a;
         stats.steps = n + 1;
         if settings.record_every > 0 && (n + 1) % settings.record_every == 0 {
-            record(model, t1, &u, &v, &mut stats, sink)?;
+            record(model, (t1, n + 1), &u, &v, &mut stats, sink)?;
         }
         if settings.progress_every > 0 && (n + 1) % settings.progress_every == 0 {
             sink.progress(n + 1, n_steps);
@@ -160,4 +172,35 @@ pub fn simulate_collect(
     let mut out = Vec::new();
     let stats = simulate(model, settings, ic, &mut out)?;
     Ok((out, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::MeshLaw;
+
+    /// A record with a value that is not finite ends the run, naming the
+    /// channel, the time and the step, and reaches no sink.
+    #[test]
+    fn a_non_finite_record_ends_the_run() {
+        let m = GearPairModel::new(crate::presets::paper_system(1, MeshLaw::Exact)).unwrap();
+        let mut sink: Vec<Record> = Vec::new();
+        let mut stats = Stats::default();
+        let mut v = [0.0; 6];
+        v[1] = f64::NAN;
+        let e = record(&m, (0.5, 7), &[0.0; 6], &v, &mut stats, &mut sink).unwrap_err();
+        match e {
+            Error::NonFinite {
+                quantity,
+                time,
+                step,
+                ..
+            } => {
+                assert!(quantity.contains("vy_p_m_s"), "{quantity}");
+                assert_eq!((time, step), (0.5, 7));
+            }
+            other => panic!("{other}"),
+        }
+        assert!(sink.is_empty() && stats.records == 0);
+    }
 }

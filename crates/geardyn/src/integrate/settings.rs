@@ -108,10 +108,7 @@ pub struct Settings {
 /// 1e-12 m to which geardyn prints amplitudes (six decimals of a micrometre)
 /// and far below the error of the steps themselves (4e-11 m between the paper's
 /// Table 3 at dt = 1e-7 and at 1e-9). Newton converges quadratically, so what
-/// remains after a correction of this size is smaller still. (It was 1e-15 m:
-/// at dt = 1e-7 that took a second iteration in about nine steps of ten, which
-/// changed no printed figure of the paper's reproduction, designs of
-/// experiments or sweeps; see docs/benchmarks.md.)
+/// remains after a correction of this size is smaller still.
 pub const DEFAULT_NEWTON_TOLERANCE: f64 = 1e-13;
 
 impl Default for Settings {
@@ -188,6 +185,70 @@ pub struct Record {
     pub v: Vec6,
     /// Mesh state.
     pub mesh: MeshState,
+}
+
+impl Record {
+    /// The names of the recorded channels, with their units, in the order of
+    /// [`Record::values`]: the names of the columns of `response.csv` and of
+    /// the arrays of `response.npz`.
+    pub const CHANNELS: [&'static str; 20] = [
+        "t_s",
+        "x_p_m",
+        "y_p_m",
+        "phi_p_rad",
+        "x_g_m",
+        "y_g_m",
+        "phi_g_rad",
+        "vx_p_m_s",
+        "vy_p_m_s",
+        "wphi_p_rad_s",
+        "vx_g_m_s",
+        "vy_g_m_s",
+        "wphi_g_rad_s",
+        "dte_m",
+        "mesh_force_n",
+        "k_mesh_n_per_m",
+        "contact",
+        "centre_distance_m",
+        "pressure_angle_rad",
+        "half_backlash_m",
+    ];
+
+    /// The channels' values ([`Record::CHANNELS`]); `contact` as its code
+    /// (1 drive flanks, 0 separated, -1 coast flanks).
+    pub fn values(&self) -> [f64; 20] {
+        let (u, v, m) = (&self.u, &self.v, &self.mesh);
+        [
+            self.t,
+            u[0],
+            u[1],
+            u[2],
+            u[3],
+            u[4],
+            u[5],
+            v[0],
+            v[1],
+            v[2],
+            v[3],
+            v[4],
+            v[5],
+            m.dte,
+            m.force,
+            m.stiffness,
+            m.contact.code() as f64,
+            m.centre_distance,
+            m.pressure_angle,
+            m.backlash,
+        ]
+    }
+
+    /// The first channel whose value is not finite, if any.
+    pub fn non_finite_channel(&self) -> Option<&'static str> {
+        let v = self.values();
+        (0..v.len())
+            .find(|&i| !v[i].is_finite())
+            .map(|i| Self::CHANNELS[i])
+    }
 }
 
 /// Where records go while a run proceeds.

@@ -209,6 +209,7 @@ impl GearPairModel {
                 }
             }
         }
+        params.ste.validate()?;
         for (i, u) in params.unbalance.iter().enumerate() {
             if !(u.moment.is_finite() && u.moment >= 0.0 && u.phase.is_finite()) {
                 return Err(Error::invalid(

@@ -149,6 +149,47 @@ impl StaticTransmissionError {
         })
     }
 
+    /// Checks that every number of the error is finite (a NaN or an infinite
+    /// amplitude, phase, frequency, time or value would make e(t) NaN), naming
+    /// the field and the index that is not.
+    pub fn validate(&self) -> Result<()> {
+        let lists: Vec<(&str, &[f64])> = match self {
+            StaticTransmissionError::None => vec![],
+            StaticTransmissionError::Harmonic {
+                mesh_frequency,
+                amplitudes,
+                phases,
+            } => vec![
+                ("ste.mesh_frequency", std::slice::from_ref(mesh_frequency)),
+                ("ste.amplitudes", amplitudes),
+                ("ste.phases", phases),
+            ],
+            StaticTransmissionError::Random {
+                frequencies,
+                amplitudes,
+                phases,
+            } => vec![
+                ("ste.frequencies", frequencies),
+                ("ste.amplitudes", amplitudes),
+                ("ste.phases", phases),
+            ],
+            StaticTransmissionError::Table { times, values, .. } => {
+                vec![("ste.times", times), ("ste.values", values)]
+            }
+        };
+        for (field, list) in lists {
+            if let Some(i) = list.iter().position(|x| !x.is_finite()) {
+                return Err(Error::invalid(
+                    format!("{field}[{i}]"),
+                    list[i],
+                    "is not a finite number",
+                    "finite values",
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// e(t) (m) and de/dt (m/s).
     pub fn eval(&self, t: f64) -> (f64, f64) {
         match self {

@@ -186,7 +186,9 @@ impl<L: Lane> Engine<'_, '_, L> {
                     o.stats.steps = m;
                     let (ul, vl) = (lane_of(u, l), lane_of(v, l));
                     let model = self.lanes[l].model;
-                    if let Err(e) = record(model, m as f64 * dt, &ul, &vl, &mut o.stats, o.sink) {
+                    if let Err(e) =
+                        record(model, (m as f64 * dt, m), &ul, &vl, &mut o.stats, o.sink)
+                    {
                         o.result = Err(e);
                         o.live = false;
                         died = true;

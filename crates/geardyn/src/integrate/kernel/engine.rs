@@ -97,8 +97,7 @@ pub(super) struct Scratch<L: Lane> {
 /// there is read back from memory afterwards instead of being kept in a
 /// register. Sixteen vector registers do not hold a step's arrays, and the
 /// compiler's own spills of them cost more loads and stores than reading them
-/// back where they are used (a batch step on this code's first machine, a Zen 1
-/// core, is bound by its loads and stores).
+/// back where they are used (a batch step is bound by its loads and stores).
 #[inline(always)]
 pub(super) fn reload<T>(x: &mut T) {
     #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
@@ -533,7 +532,8 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             newmark::correct::<L, A>(&s, None, i, x, a[i], [&mut *u1, &mut *v1, &mut *a1]);
         }
         // The common step of a batch: every lane converged in the kernel at
-        // once. (Not for single runs, whose loop came out slower with it.)
+        // once. (A single run goes on to the loop below: its own early exit
+        // costs it more than it saves.)
         if L::N > 1 && converged.and(it.ok).all() {
             return LaneStep {
                 drive: it.drive,
