@@ -18,37 +18,6 @@ impl RecordSink for Null {
     }
 }
 
-/// The machine the figures come from: logical cores, and on Linux the
-/// processor's name with its family and model numbers (which tell, say, a
-/// Zen 1 from a Zen 3 core that both call themselves "AMD EPYC").
-fn machine() -> String {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    cpu_description(cores, &info)
-}
-
-/// [`machine`]'s text from the core count and the text of /proc/cpuinfo (its
-/// first processor's fields; empty where there is no such file).
-fn cpu_description(cores: usize, cpuinfo: &str) -> String {
-    let field = |key: &str| {
-        cpuinfo
-            .lines()
-            .take_while(|l| !l.trim().is_empty())
-            .find_map(|l| {
-                let (k, v) = l.split_once(':')?;
-                (k.trim() == key).then(|| v.trim().to_string())
-            })
-    };
-    let arch = std::env::consts::ARCH;
-    match (field("model name"), field("cpu family"), field("model")) {
-        (Some(name), Some(family), Some(model)) => {
-            format!("{cores} logical cores, {name} ({arch} family {family} model {model})")
-        }
-        (Some(name), _, _) => format!("{cores} logical cores, {name} ({arch})"),
-        _ => format!("{cores} logical cores ({arch})"),
-    }
-}
-
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -227,9 +196,9 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
             fixed.push((threads, reproduce_paper_dt(threads)?));
         }
     }
-    let machine = machine();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut v = json!({
-        "machine": machine,
+        "logical_cores": cores,
         "ns_per_step_paper_form": paper,
         "ns_per_step_exact_form": exact,
         "ns_per_step_paper_form_unbalance": paper_unb,
@@ -265,7 +234,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
     if json_out {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {machine})");
+        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {cores} logical cores)");
         println!("| measurement | value |\n|---|---|");
         println!("| ns per step, paper form | {paper:.1} |");
         println!("| ns per step, exact form | {exact:.1} |");
@@ -307,20 +276,4 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         }
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::cpu_description;
-
-    #[test]
-    fn the_machine_names_the_processor_family_and_model() {
-        let info = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\n\nprocessor\t: 1\nmodel name\t: other\n";
-        let arch = std::env::consts::ARCH;
-        assert_eq!(
-            cpu_description(2, info),
-            format!("2 logical cores, AMD EPYC ({arch} family 25 model 1)")
-        );
-        assert_eq!(cpu_description(4, ""), format!("4 logical cores ({arch})"));
-    }
 }

@@ -106,7 +106,7 @@ enum Command {
         repeats: usize,
         /// Also run the paper's reproduction at its fixed dt = 1e-9 s, once on 1
         /// and once on 2 threads (wall time, steps, peak memory of each run;
-        /// about 45 s on a 2-core Zen 3, 80 s on a Zen 1).
+        /// about 40 s on the 2-core machine of docs/benchmarks.md).
         #[arg(long)]
         paper_dt: bool,
     },
