@@ -1,13 +1,16 @@
-//! `geardyn bench`: the cost of a step, of recording, and of the paper reproduction.
+//! `geardyn bench`: the cost of a step, of recording, of the stiffness tables
+//! and of the paper reproduction.
 
 use anyhow::Result;
 use geardyn::analysis::paper::{fixed_step_batches, reproduce, PaperOptions, SpectralRun};
+use geardyn::geometry::GearPair;
 use geardyn::integrate::{
     simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
     RecordSink, Settings,
 };
 use geardyn::model::{GearPairModel, MeshLaw};
-use geardyn::presets::paper_system;
+use geardyn::presets::{paper_pair, paper_system};
+use geardyn::stiffness::{PairStiffness, PemTables, StiffnessTerms, DEFAULT_TABLE_NODES};
 use serde_json::json;
 
 struct Null;
@@ -84,6 +87,26 @@ fn ns_per_step_batch(sims: &[usize], law: MeshLaw, steps: u64, repeats: usize) -
             r?;
         }
         times.push(t.elapsed().as_secs_f64() / (sims.len() as u64 * steps) as f64 * 1e9);
+    }
+    Ok(median(times))
+}
+
+/// Median time (ms) to build the potential-energy tables of the paper's pair
+/// (every term but the fillet foundation, as the paper's mesh stiffness has;
+/// [`PemTables::build`], without the process-wide cache of
+/// [`PemTables::build_shared`]).
+fn stiffness_tables_build_ms(repeats: usize) -> Result<f64> {
+    let pair = GearPair::new(&paper_pair())?;
+    let terms = StiffnessTerms {
+        fillet: false,
+        ..StiffnessTerms::ALL
+    };
+    let direct = PairStiffness::new(&pair, terms);
+    let mut times = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let t = std::time::Instant::now();
+        std::hint::black_box(PemTables::build(&direct, DEFAULT_TABLE_NODES));
+        times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     Ok(median(times))
 }
@@ -189,6 +212,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         }
         repro.push((threads, median(walls), steps_total));
     }
+    let tables_ms = stiffness_tables_build_ms(repeats)?;
     let mem = peak_memory_kib();
     let mut fixed = Vec::new();
     if paper_dt {
@@ -213,6 +237,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_paper_form": paper_implied,
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_exact_form": exact_implied,
         "recording_cost_ns_per_record": exact_rec - exact,
+        "stiffness_tables_build_ms": tables_ms,
         "steps_per_measurement": steps,
         "repeats": repeats,
         "reproduce_paper_adaptive": repro.iter().map(|(t, w, s)| json!({"threads": t, "wall_s": w, "steps": s})).collect::<Vec<_>>(),
@@ -264,6 +289,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
         }
+        println!("| potential-energy tables of the paper's pair, build (ms) | {tables_ms:.1} |");
         if let Some(m) = mem {
             println!(
                 "| peak memory of this process (MiB) | {:.1} |",

@@ -91,8 +91,9 @@ enum Command {
         quiet: bool,
     },
     /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
-    /// exact forms, with and without unbalance), the cost of recording, and the
-    /// wall time of the default paper reproduction on 1 and 2 threads (with
+    /// exact forms, with and without unbalance), the cost of recording, the build
+    /// time of the stiffness tables, and the wall time of the default paper
+    /// reproduction on 1 and 2 threads (with
     /// `--paper-dt`, also at the paper's fixed dt = 1e-9).
     Bench {
         /// Print one JSON object (keys ns_per_step_paper_form, ns_per_step_exact_form, ...).
