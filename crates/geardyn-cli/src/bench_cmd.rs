@@ -1,13 +1,16 @@
-//! `geardyn bench`: the cost of a step, of recording, and of the paper reproduction.
+//! `geardyn bench`: the cost of a step, of recording, of the stiffness tables
+//! and of the paper reproduction.
 
 use anyhow::Result;
 use geardyn::analysis::paper::{fixed_step_batches, reproduce, PaperOptions, SpectralRun};
+use geardyn::geometry::GearPair;
 use geardyn::integrate::{
     simulate, simulate_batch, static_equilibrium, Adaptive, InitialCondition, Kernel, Record,
     RecordSink, Settings,
 };
 use geardyn::model::{GearPairModel, MeshLaw};
-use geardyn::presets::paper_system;
+use geardyn::presets::{paper_pair, paper_system};
+use geardyn::stiffness::{PairStiffness, PemTables, StiffnessTerms, DEFAULT_TABLE_NODES};
 use serde_json::json;
 
 struct Null;
@@ -15,37 +18,6 @@ impl RecordSink for Null {
     fn record(&mut self, r: &Record) -> geardyn::Result<()> {
         std::hint::black_box(r);
         Ok(())
-    }
-}
-
-/// The machine the figures come from: logical cores, and on Linux the
-/// processor's name with its family and model numbers (which tell, say, a
-/// Zen 1 from a Zen 3 core that both call themselves "AMD EPYC").
-fn machine() -> String {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    cpu_description(cores, &info)
-}
-
-/// [`machine`]'s text from the core count and the text of /proc/cpuinfo (its
-/// first processor's fields; empty where there is no such file).
-fn cpu_description(cores: usize, cpuinfo: &str) -> String {
-    let field = |key: &str| {
-        cpuinfo
-            .lines()
-            .take_while(|l| !l.trim().is_empty())
-            .find_map(|l| {
-                let (k, v) = l.split_once(':')?;
-                (k.trim() == key).then(|| v.trim().to_string())
-            })
-    };
-    let arch = std::env::consts::ARCH;
-    match (field("model name"), field("cpu family"), field("model")) {
-        (Some(name), Some(family), Some(model)) => {
-            format!("{cores} logical cores, {name} ({arch} family {family} model {model})")
-        }
-        (Some(name), _, _) => format!("{cores} logical cores, {name} ({arch})"),
-        _ => format!("{cores} logical cores ({arch})"),
     }
 }
 
@@ -115,6 +87,26 @@ fn ns_per_step_batch(sims: &[usize], law: MeshLaw, steps: u64, repeats: usize) -
             r?;
         }
         times.push(t.elapsed().as_secs_f64() / (sims.len() as u64 * steps) as f64 * 1e9);
+    }
+    Ok(median(times))
+}
+
+/// Median time (ms) to build the potential-energy tables of the paper's pair
+/// (every term but the fillet foundation, as the paper's mesh stiffness has;
+/// [`PemTables::build`], without the process-wide cache of
+/// [`PemTables::build_shared`]).
+fn stiffness_tables_build_ms(repeats: usize) -> Result<f64> {
+    let pair = GearPair::new(&paper_pair())?;
+    let terms = StiffnessTerms {
+        fillet: false,
+        ..StiffnessTerms::ALL
+    };
+    let direct = PairStiffness::new(&pair, terms);
+    let mut times = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let t = std::time::Instant::now();
+        std::hint::black_box(PemTables::build(&direct, DEFAULT_TABLE_NODES));
+        times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     Ok(median(times))
 }
@@ -220,6 +212,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         }
         repro.push((threads, median(walls), steps_total));
     }
+    let tables_ms = stiffness_tables_build_ms(repeats)?;
     let mem = peak_memory_kib();
     let mut fixed = Vec::new();
     if paper_dt {
@@ -227,9 +220,9 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
             fixed.push((threads, reproduce_paper_dt(threads)?));
         }
     }
-    let machine = machine();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut v = json!({
-        "machine": machine,
+        "logical_cores": cores,
         "ns_per_step_paper_form": paper,
         "ns_per_step_exact_form": exact,
         "ns_per_step_paper_form_unbalance": paper_unb,
@@ -244,6 +237,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_paper_form": paper_implied,
         "reproduce_paper_dt_1e-9_2_threads_implied_wall_s_exact_form": exact_implied,
         "recording_cost_ns_per_record": exact_rec - exact,
+        "stiffness_tables_build_ms": tables_ms,
         "steps_per_measurement": steps,
         "repeats": repeats,
         "reproduce_paper_adaptive": repro.iter().map(|(t, w, s)| json!({"threads": t, "wall_s": w, "steps": s})).collect::<Vec<_>>(),
@@ -265,7 +259,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
     if json_out {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {machine})");
+        println!("geardyn bench (paper simulation 1, dt = 1e-9 s, one thread, median of {repeats} runs of {steps} steps; {cores} logical cores)");
         println!("| measurement | value |\n|---|---|");
         println!("| ns per step, paper form | {paper:.1} |");
         println!("| ns per step, exact form | {exact:.1} |");
@@ -295,6 +289,7 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         for (t, w, s) in &repro {
             println!("| reproduce paper (adaptive, default), {t} thread(s): wall s / steps | {w:.3} / {s} |");
         }
+        println!("| potential-energy tables of the paper's pair, build (ms) | {tables_ms:.1} |");
         if let Some(m) = mem {
             println!(
                 "| peak memory of this process (MiB) | {:.1} |",
@@ -307,20 +302,4 @@ pub fn run(json_out: bool, steps: u64, repeats: usize, paper_dt: bool) -> Result
         }
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::cpu_description;
-
-    #[test]
-    fn the_machine_names_the_processor_family_and_model() {
-        let info = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\n\nprocessor\t: 1\nmodel name\t: other\n";
-        let arch = std::env::consts::ARCH;
-        assert_eq!(
-            cpu_description(2, info),
-            format!("2 logical cores, AMD EPYC ({arch} family 25 model 1)")
-        );
-        assert_eq!(cpu_description(4, ""), format!("4 logical cores ({arch})"));
-    }
 }
