@@ -110,6 +110,7 @@ pub fn paper_system(sim: usize, mesh_law: crate::model::MeshLaw) -> crate::model
         stiffness: paper_stiffness(&pair),
         mesh_law,
         mesh_damping_ratio: PAPER_MESH_DAMPING_RATIO,
+        tensile: Tensile::default_for(mesh_law),
         half_backlash: PAPER_HALF_BACKLASH,
         supports: [support; 2],
         unbalance: [

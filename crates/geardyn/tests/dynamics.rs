@@ -781,6 +781,9 @@ fn batched_runs_equal_single_runs_bit_for_bit() {
         }
         let mut k = kick.clone();
         k.mesh_law = law;
+        // The paper's law, whose kicked start is in contact and then loses it
+        // (with the clamp the kick's pulling force separates it at t = 0).
+        k.tensile = Tensile::Allow;
         models.push(model(k));
         let s = Settings {
             dt,
@@ -990,4 +993,78 @@ fn a_nan_transmission_error_phase_is_refused() {
     };
     let e = GearPairModel::new(p).unwrap_err();
     assert_eq!(e.field(), Some("ste.phases[0]"), "{e}");
+}
+
+/// The paper's simulation 1 in the exact form at 1115 rad/s and 20 N m: the
+/// teeth separate fast enough that the law's damping term would pull.
+fn separating(tensile: Tensile) -> GearPairModel {
+    let mut p = paper_system(1, MeshLaw::Exact);
+    let ratio = -p.speeds[0] / p.speeds[1];
+    p.speeds = [1115.0, -1115.0 / ratio];
+    p.drive_torque = 20.0;
+    p.load_torque = 20.0 * ratio;
+    p.tensile = tensile;
+    model(p)
+}
+
+/// Teeth cannot pull: with `Tensile::Clamp` (the exact form's default) the
+/// mesh force is never negative, the samples where the law would pull carry
+/// no force and count as separated; with `Tensile::Allow` (the paper's law)
+/// the same run has negative forces. The kernel follows the reference stepper
+/// through the clamp.
+#[test]
+fn the_clamp_keeps_the_mesh_force_from_pulling() {
+    assert_eq!(Tensile::default_for(MeshLaw::Exact), Tensile::Clamp);
+    assert_eq!(Tensile::default_for(MeshLaw::Paper), Tensile::Allow);
+    let s = Settings {
+        dt: 1e-7,
+        duration: 0.06,
+        record_every: 10,
+        ..Default::default()
+    };
+    let ic = InitialCondition::StaticEquilibrium;
+    // The last 40 ms, past the start.
+    let tail = |r: &[Record]| r[r.len() - 40_000..].to_vec();
+    let (allow, sa) = simulate_collect(&separating(Tensile::Allow), &s, &ic).unwrap();
+    let allow = tail(&allow);
+    let pulling: Vec<&Record> = allow.iter().filter(|r| r.mesh.tensile).collect();
+    let least = allow
+        .iter()
+        .map(|r| r.mesh.force)
+        .fold(f64::INFINITY, f64::min);
+    assert!(pulling.len() > 100, "{} pulling samples", pulling.len());
+    // Clearly negative (tens of newtons), not a rounding of zero.
+    assert!(least < -10.0, "least force {least} N");
+    assert!(pulling
+        .iter()
+        .all(|r| r.mesh.force < 0.0 && r.mesh.contact == Contact::Drive));
+
+    let (clamp, sc) = simulate_collect(&separating(Tensile::Clamp), &s, &ic).unwrap();
+    let clamp = tail(&clamp);
+    assert!(clamp.iter().all(|r| r.mesh.force >= 0.0));
+    let clamped: Vec<&Record> = clamp.iter().filter(|r| r.mesh.tensile).collect();
+    assert!(clamped.len() > 100, "{} clamped samples", clamped.len());
+    assert!(clamped
+        .iter()
+        .all(|r| r.mesh.force == 0.0 && r.mesh.contact == Contact::Separated && r.mesh.h > 0.0));
+    assert!(
+        sc.contact_losses > sa.contact_losses,
+        "contact losses: clamp {}, allow {}",
+        sc.contact_losses,
+        sa.contact_losses
+    );
+
+    let ((fast, sf), (refr, sr)) = both_kernels(&separating(Tensile::Clamp), 1e-8, 5e-3);
+    assert_eq!(sf.contact_losses, sr.contact_losses);
+    assert!(
+        sf.kernel_steps > sf.steps / 2,
+        "{} of {}",
+        sf.kernel_steps,
+        sf.steps
+    );
+    for (a, b) in fast.iter().zip(&refr) {
+        for i in 0..NDOF {
+            assert!((a.u[i] - b.u[i]).abs() <= 1e-12, "u[{i}] at t = {}", a.t);
+        }
+    }
 }

@@ -74,6 +74,29 @@ impl Contact {
     }
 }
 
+/// What the mesh law does where the flanks touch but its force k h + c h'
+/// pulls (the teeth separating faster than the deflection holds them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Tensile {
+    /// Keep the law's force, negative there (the paper's eq. 5).
+    Allow,
+    /// Teeth cannot pull: no force (and no mesh stiffness in the tangent)
+    /// until k h + c h' pushes again.
+    #[default]
+    Clamp,
+}
+
+impl Tensile {
+    /// The default of a mesh-law form: the paper form keeps the paper's law
+    /// ([`Tensile::Allow`]), the exact form the physical one ([`Tensile::Clamp`]).
+    pub fn default_for(law: MeshLaw) -> Self {
+        match law {
+            MeshLaw::Paper => Tensile::Allow,
+            MeshLaw::Exact => Tensile::Clamp,
+        }
+    }
+}
+
 /// Stiffness and damping of one gear's support (bearings and shaft).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Support {
@@ -107,6 +130,8 @@ pub struct SystemParams {
     pub mesh_law: MeshLaw,
     /// Mesh damping ratio xi_m (paper eq. 6).
     pub mesh_damping_ratio: f64,
+    /// Whether the mesh force may pull ([`Tensile::default_for`] the form).
+    pub tensile: Tensile,
     /// Half backlash b_0 along the line of action at the nominal centre distance (m).
     pub half_backlash: f64,
     /// Supports of the pinion and the gear.
@@ -142,8 +167,12 @@ pub struct MeshState {
     pub stiffness: f64,
     /// Mesh damping c_m (N s/m).
     pub damping: f64,
-    /// Contact state.
+    /// Contact state: [`Contact::Separated`] also where the flanks touch but
+    /// the force is clamped at zero ([`MeshState::tensile`]).
     pub contact: Contact,
+    /// Whether the flanks touch and the law's force k h + c h' pulls: negative
+    /// `force` with [`Tensile::Allow`], zero force (separated) with [`Tensile::Clamp`].
+    pub tensile: bool,
     /// Centre distance d (m).
     pub centre_distance: f64,
     /// Operating pressure angle alpha (rad).
@@ -427,6 +456,8 @@ impl GearPairModel {
         let mut k = 0.0;
         let mut c = 0.0;
         let mut force = 0.0;
+        let mut contact = contact;
+        let mut tensile = false;
         if p.mesh_enabled {
             // Exact kinematics: the contact points move along the line of action when
             // it turns (psi changes); the paper's k_m(t) follows the pinion angle only.
@@ -440,6 +471,16 @@ impl GearPairModel {
             c = self.mesh_damping(k);
             if contact != Contact::Separated {
                 force = k * h + c * h_rate;
+                // The force pulls where its sign is not the deflection's.
+                tensile = if contact == Contact::Drive {
+                    force < 0.0
+                } else {
+                    force > 0.0
+                };
+                if tensile && p.tensile == Tensile::Clamp {
+                    force = 0.0;
+                    contact = Contact::Separated;
+                }
             }
         }
         MeshState {
@@ -450,6 +491,7 @@ impl GearPairModel {
             stiffness: k,
             damping: c,
             contact,
+            tensile,
             centre_distance: d,
             pressure_angle: alpha,
             psi,

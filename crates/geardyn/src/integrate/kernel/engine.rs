@@ -47,6 +47,8 @@ pub(super) struct Engine<'l, 'a, L: Lane> {
     // The same in every lane (a batch only groups such simulations).
     pub(super) scheme: Scheme,
     pub(super) paper: bool,
+    /// Whether the mesh force is clamped at zero where it would pull.
+    pub(super) clamp: bool,
     pub(super) unbalance: bool,
     pub(super) has_ste: bool,
     pub(super) other_stiffness: bool,
@@ -126,6 +128,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut e = Engine {
             scheme: k0.scheme,
             paper: k0.paper,
+            clamp: k0.clamp,
             unbalance: lanes.iter().any(|k| k.unbalance),
             has_ste: lanes.iter().any(|k| k.has_ste),
             other_stiffness: matches!(k0.stiff, Stiff::Other(_)),
@@ -494,9 +497,15 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
             // The update reads P and A^-1 g again rather than keep them.
             reload(scratch);
         }
+        // With the clamp, flanks in contact whose force pulls are separated.
+        let pushes = if self.clamp {
+            drive.and(force.gt(zero))
+        } else {
+            drive
+        };
         Iteration {
-            lambda: L::select(drive, lambda, zero),
-            drive,
+            lambda: L::select(pushes, lambda, zero),
+            drive: pushes,
             h: L::select(drive, h, zero),
             ok,
         }

@@ -84,7 +84,7 @@ use super::reference::Stepper;
 use super::{Kernel, Method, RecordSink, Settings, Stats};
 use crate::error::Result;
 use crate::fastmath::{Fused, Separate};
-use crate::model::{Contact, GearPairModel, MeshLaw, Vec6, NDOF};
+use crate::model::{Contact, GearPairModel, MeshLaw, Tensile, Vec6, NDOF};
 use crate::stiffness::{MeshStiffness, StiffnessShape};
 use constants::Constants;
 use engine::Engine;
@@ -128,6 +128,8 @@ pub(super) struct Run<'r, 's> {
 pub(super) struct Sim<'a> {
     model: &'a GearPairModel,
     paper: bool,
+    /// [`Tensile::Clamp`]: no force where k h + c h' pulls.
+    clamp: bool,
     unbalance: bool,
     has_ste: bool,
     scheme: Scheme,
@@ -241,6 +243,7 @@ impl<'a> Sim<'a> {
         Some(Sim {
             model,
             paper,
+            clamp: p.tensile == Tensile::Clamp,
             unbalance: me != [0.0; 2],
             has_ste: !matches!(p.ste, crate::model::StaticTransmissionError::None),
             scheme,
@@ -274,6 +277,7 @@ impl<'a> Sim<'a> {
             _ => false,
         };
         self.paper == other.paper
+            && self.clamp == other.clamp
             && same_stiffness
             && self.scheme.dt == other.scheme.dt
             && self.schur_is_const == other.schur_is_const
