@@ -20,7 +20,9 @@ const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 /// The family the embedded font is registered under; also the SVG `font-family`.
 const FAMILY: &str = "DejaVu Sans, sans-serif";
 
-/// Text sizes (plotters' font size: 1.24 times the em size in pixels).
+/// Plotters' font size per em in pixels (its SVG backend writes `font-size` = size / 1.24).
+const SIZE_PER_EM: f64 = 1.24;
+/// Text sizes (plotters' font size).
 const TITLE: f64 = 24.0;
 const CAPTION: f64 = 20.0;
 const DESC: f64 = 18.0;
@@ -57,7 +59,7 @@ fn face() -> Result<&'static FontRef<'static>> {
         .ok_or_else(|| anyhow!("plotting failed: the embedded font could not be read"))
 }
 
-/// Text set as an SVG viewer sets plotters' `<text>`: the em is the font size / 1.24,
+/// Text set as an SVG viewer sets plotters' `<text>`: the em is the font size / [`SIZE_PER_EM`],
 /// `text-anchor` start, middle or end, the baseline 0.76 em below a top anchor and
 /// half an x-height below (centre) or above (bottom) the anchor.
 struct Line {
@@ -71,7 +73,7 @@ struct Line {
 impl Line {
     fn new(text: &str, size: f64) -> Result<Self> {
         let face = face()?;
-        let em = (size / 1.24) as f32;
+        let em = (size / SIZE_PER_EM) as f32;
         let units = face.units_per_em().unwrap_or(2048.0);
         let font = face.as_scaled(PxScale::from(em * face.height_unscaled() / units));
         let mut glyphs = Vec::new();
@@ -100,10 +102,12 @@ impl Line {
             HPos::Center => -self.width / 2.0,
             HPos::Right => -self.width,
         };
-        let x_height = self
-            .font
-            .outline_glyph(self.font.scaled_glyph('x'))
-            .map(|g| -g.px_bounds().min.y)
+        // The glyph 'x' spans the baseline to the x-height (ab_glyph's outline bounds
+        // run from the top down: the height comes out negative).
+        let face = self.font.font;
+        let x_height = face
+            .outline(face.glyph_id('x'))
+            .map(|o| o.bounds.height().abs() * self.em / face.units_per_em().unwrap_or(2048.0))
             .unwrap_or(0.55 * self.em);
         let y = match anchor.v_pos {
             VPos::Top => 0.76 * self.em,
