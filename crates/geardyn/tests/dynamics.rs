@@ -1068,3 +1068,86 @@ fn the_clamp_keeps_the_mesh_force_from_pulling() {
         }
     }
 }
+
+/// One coast-flank impact against its closed form. With stiff supports, no
+/// torque, gravity or unbalance and a constant mesh stiffness k, the mesh
+/// deflection is a one-degree-of-freedom oscillator of the equivalent mass
+/// m_e = J_p J_g / (J_g r_bp^2 + J_p r_bg^2) while the coast flanks touch, with
+/// the damping c = 2 zeta sqrt(k m_e) of paper eq. 6. Under the paper's law
+/// (force k h + c h' until h returns to zero) a contact that starts at the
+/// approach velocity -v0 ends at h = 0 with +e v0, e = exp(-zeta pi / sqrt(1 - zeta^2)),
+/// after pi / (omega_n sqrt(1 - zeta^2)), omega_n = sqrt(k / m_e). The pinion
+/// starts in the middle of the backlash, turning towards the coast flanks.
+#[test]
+fn a_coast_flank_impact_has_the_closed_form_restitution() {
+    for law in [MeshLaw::Exact, MeshLaw::Paper] {
+        for zeta in [0.0, 0.05, 0.2] {
+            let mut p = constant_k(undamped(paper_system(1, law)), K_CONST);
+            for s in &mut p.supports {
+                (s.kx, s.ky) = (1e13, 1e13);
+            }
+            p.mesh_damping_ratio = zeta;
+            p.tensile = Tensile::Allow;
+            p.gravity = [0.0, 0.0];
+            p.unbalance = [Unbalance::default(); 2];
+            p.drive_torque = 0.0;
+            p.load_torque = 0.0;
+            p.half_backlash = 20e-6;
+            let m = model(p);
+            let [jp, jg] = m.inertias();
+            let [rp, rg] = m.base_radii();
+            let me = jp * jg / (jg * rp * rp + jp * rg * rg);
+            let omega = (K_CONST / me).sqrt();
+            let v0 = 0.05; // approach speed along the line of action (m/s)
+                           // Rotations that move the deflection at -v0 with the pair's
+                           // momentum along the line of action zero (J_p w_p / r_bp =
+                           // J_g w_g / r_bg): all the motion is the oscillator's.
+            let wp = -v0 * me / (jp / rp);
+            let wg = -v0 * me / (jg / rg);
+            assert!((rp * wp + rg * wg + v0).abs() < 1e-12 * v0);
+            let dt = 1e-9;
+            let s = Settings {
+                dt,
+                duration: 1.2e-3,
+                record_every: 1,
+                kernel: Kernel::Specialised,
+                ..Default::default()
+            };
+            let ic = InitialCondition::Given {
+                u: [0.0; 6],
+                v: [0.0, 0.0, wp, 0.0, 0.0, wg],
+            };
+            let (rec, stats) = simulate_collect(&m, &s, &ic).unwrap();
+            assert_eq!(stats.back_contacts, 1, "{law:?} zeta {zeta}");
+            let rate = |r: &Record| rp * r.v[2] + rg * r.v[5];
+            let first = rec
+                .iter()
+                .position(|r| r.mesh.contact == Contact::Back)
+                .unwrap();
+            let last = first
+                + rec[first..]
+                    .iter()
+                    .position(|r| r.mesh.contact != Contact::Back)
+                    .unwrap();
+            let e = (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+            let after = rate(&rec[last]);
+            // The contact's start and end fall within a step of 1e-9 s (a
+            // 1.2e-5 share of the contact): 1e-4 of the velocity.
+            assert!(
+                (after / v0 - e).abs() < 1e-4,
+                "{law:?} zeta {zeta}: rebound {} of v0, closed form {e}",
+                after / v0
+            );
+            let duration = (last - first) as f64 * dt;
+            let want = std::f64::consts::PI / (omega * (1.0 - zeta * zeta).sqrt());
+            assert!(
+                (duration / want - 1.0).abs() < 1e-3,
+                "{law:?} zeta {zeta}: contact {duration} s, closed form {want} s"
+            );
+            // No other contact: the pinion leaves the flanks and crosses the backlash.
+            assert!(rec[last..]
+                .iter()
+                .all(|r| r.mesh.contact == Contact::Separated));
+        }
+    }
+}
