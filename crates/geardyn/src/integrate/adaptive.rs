@@ -84,7 +84,7 @@ pub(super) fn simulate_adaptive(
         let h = h.min(t_rec - t);
         step += 1;
         let tiny = h <= ad.dt_min * 1.000_001;
-        let out = match stepper.step(t, h, &u, &v, &a, step) {
+        let out = match stepper.step((t, h), [&u, &v, &a], step) {
             Ok(o) => o,
             // Newton may fail when a step is too long for the nonlinearity: retry shorter.
             Err(e) if e.is_step_failure() && !tiny => {

@@ -142,7 +142,7 @@ pub fn simulate(
     for n in 0..n_steps {
         let t0 = n as f64 * dt;
         let t1 = (n + 1) as f64 * dt;
-        let out = stepper.step_or_halve(t0, t1 - t0, &u, &v, &a, n + 1)?;
+        let out = stepper.step_or_halve((t0, t1 - t0), [&u, &v, &a], n + 1)?;
         stats.newton_iterations += out.iters as u64;
         stats.max_newton_iterations = stats.max_newton_iterations.max(out.iters);
         check_runaway(settings, &out, t1, n + 1)?;

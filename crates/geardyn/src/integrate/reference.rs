@@ -72,15 +72,12 @@ impl<'a> Stepper<'a> {
         Ok(a)
     }
 
-    /// One step of size dt from (t0, u, v, a), Newton on a_{n+1} (the
+    /// One step of size dt from (t0, [u, v, a]), Newton on a_{n+1} (the
     /// generalized-alpha residual at t0 + (1 - alpha_f) dt).
     pub(super) fn step(
         &self,
-        t0: f64,
-        dt: f64,
-        u: &Vec6,
-        v: &Vec6,
-        a: &Vec6,
+        (t0, dt): (f64, f64),
+        [u, v, a]: [&Vec6; 3],
         step: u64,
     ) -> Result<Step> {
         let s = Scheme::new(&self.method, dt);
@@ -179,33 +176,20 @@ impl<'a> Stepper<'a> {
     /// shortest step's where even that fails.
     pub(super) fn step_or_halve(
         &self,
-        t0: f64,
-        dt: f64,
-        u: &Vec6,
-        v: &Vec6,
-        a: &Vec6,
+        (t0, dt): (f64, f64),
+        x: [&Vec6; 3],
         step: u64,
     ) -> Result<Step> {
-        self.halving(t0, dt, u, v, a, step, 0)
+        self.halving((t0, dt), x, step, 0)
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn halving(
-        &self,
-        t0: f64,
-        dt: f64,
-        u: &Vec6,
-        v: &Vec6,
-        a: &Vec6,
-        step: u64,
-        depth: u32,
-    ) -> Result<Step> {
-        match self.step(t0, dt, u, v, a, step) {
+    fn halving(&self, (t0, dt): (f64, f64), x: [&Vec6; 3], step: u64, depth: u32) -> Result<Step> {
+        match self.step((t0, dt), x, step) {
             Err(e) if e.is_step_failure() && depth < HALVINGS => {
                 let h = 0.5 * dt;
-                let first = self.halving(t0, h, u, v, a, step, depth + 1)?;
-                let second =
-                    self.halving(t0 + h, h, &first.u, &first.v, &first.a, step, depth + 1)?;
+                let first = self.halving((t0, h), x, step, depth + 1)?;
+                let mid = [&first.u, &first.v, &first.a];
+                let second = self.halving((t0 + h, h), mid, step, depth + 1)?;
                 Ok(Step {
                     iters: first.iters + second.iters,
                     ..second

@@ -119,7 +119,10 @@ impl<L: Lane> Engine<'_, '_, L> {
                     let t0 = n as f64 * dt;
                     let t1 = m as f64 * dt;
                     let (ul, vl, al) = (lane_of(u0, l), lane_of(v0, l), lane_of(a0, l));
-                    match io[l].stepper.step_or_halve(t0, t1 - t0, &ul, &vl, &al, m) {
+                    match io[l]
+                        .stepper
+                        .step_or_halve((t0, t1 - t0), [&ul, &vl, &al], m)
+                    {
                         Ok(r) => {
                             iterations[l] += r.iters as u64;
                             max_iters[l] = max_iters[l].max(r.iters);
