@@ -368,6 +368,115 @@ fn simple_models_and_scaling() {
     );
 }
 
+#[test]
+fn the_rectangular_wave_counts_the_pairs_at_the_actual_centre_distance() {
+    // Under the paper's load (simulation 1) the centre distance grows by about
+    // 42 um and the double-contact share of the potential energy method falls
+    // from 0.6703 to 0.6622; the rectangular wave must follow it, at every phase.
+    let p = paper();
+    let mesh = MeshGeometry::of_pair(&p);
+    let eps = p.contact_ratio();
+    let (high, low) = (5.093e8, 3.024e8);
+    let rect = MeshStiffness::new(
+        mesh,
+        StiffnessShape::Rectangular {
+            high,
+            low,
+            contact_ratio: eps,
+        },
+    );
+    let period = p.mesh_angle();
+    let n = 20_000;
+    let d0 = p.centre_distance;
+    for d in [d0, d0 + 4.2e-5, d0 + 2.0e-4, d0 - 2.0e-5] {
+        let vals = sample_period(&|t| rect.value(t, d), period, n);
+        let share = vals.iter().filter(|&&v| v == high).count() as f64 / n as f64;
+        let want = p.contact_ratio_at(d) - 1.0;
+        assert!(
+            (share - want).abs() < 2.0 / n as f64,
+            "d = d_0 {:+.1e} m: share {share}, window {want}",
+            d - d0
+        );
+        for (i, v) in vals.iter().enumerate() {
+            let t = period * (i as f64 + 0.5) / n as f64;
+            let two = mesh.pairs(t, d).count == 2;
+            assert_eq!(two, *v == high, "d = d_0 {:+.1e} m, sample {i}", d - d0);
+        }
+        let (_, _, mean) = rect.extremes(d, n);
+        assert!(rel(mean, low + (high - low) * want) < 1e-3, "{mean}");
+    }
+}
+
+#[test]
+fn the_rectangular_wave_follows_the_loaded_window_in_a_run() {
+    // Simulation 1 with the rectangular wave: the recorded k_m is the double
+    // contact stiffness exactly when the potential energy method counts two
+    // pairs at the recorded centre distance, with either stepper, and its share
+    // over whole mesh periods is that of the loaded window.
+    use geardyn::integrate::*;
+    use geardyn::model::*;
+    use geardyn::presets::paper_system;
+    let (high, low) = (5.093e8, 3.024e8);
+    for law in [MeshLaw::Paper, MeshLaw::Exact] {
+        let mut sp = paper_system(1, law);
+        sp.stiffness = MeshStiffness::new(
+            sp.stiffness.mesh,
+            StiffnessShape::Rectangular {
+                high,
+                low,
+                contact_ratio: sp.pair.contact_ratio(),
+            },
+        );
+        let pair = sp.pair.clone();
+        let mesh = sp.stiffness.mesh;
+        let m = GearPairModel::new(sp).unwrap();
+        let alpha0 = (pair.base_radius_sum() / pair.centre_distance).acos();
+        let periods = 6.0;
+        let dt = 1e-7;
+        for kernel in [Kernel::Reference, Kernel::Specialised] {
+            let s = Settings {
+                dt,
+                duration: periods * 2.0 * std::f64::consts::PI / m.mesh_frequency(),
+                record_every: 1,
+                kernel,
+                ..Default::default()
+            };
+            let (rec, _) = simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap();
+            let mut double = 0usize;
+            let mut window = 0.0;
+            for r in &rec[1..] {
+                let ms = &r.mesh;
+                assert_eq!(ms.contact, Contact::Drive);
+                let extra = match law {
+                    MeshLaw::Paper => 0.0,
+                    MeshLaw::Exact => ms.psi - alpha0,
+                };
+                let angle = m.params.speeds[0] * r.t + r.u[2] + extra;
+                let two = mesh.pairs(angle, ms.centre_distance).count == 2;
+                assert_eq!(
+                    two,
+                    ms.stiffness == high,
+                    "{law:?} {kernel:?} t = {:e} s: k_m = {:e}",
+                    r.t,
+                    ms.stiffness
+                );
+                double += two as usize;
+                window += pair.contact_ratio_at(ms.centre_distance) - 1.0;
+            }
+            let n = (rec.len() - 1) as f64;
+            let (share, want) = (double as f64 / n, window / n);
+            assert!(
+                (share - want).abs() < 1e-3,
+                "{law:?} {kernel:?}: double-contact share {share}, loaded window {want}"
+            );
+            assert!(
+                want < pair.contact_ratio() - 1.0 - 5e-3,
+                "{law:?}: the load moves the window ({want})"
+            );
+        }
+    }
+}
+
 fn expect_field(spec: &PairSpec, field: &str) {
     match GearPair::new(spec) {
         Ok(_) => panic!("expected an error on {field}"),

@@ -353,8 +353,15 @@ impl PemTables {
 pub enum StiffnessShape {
     /// Potential energy method, tabulated.
     PotentialEnergy(Box<PemTables>),
-    /// Rectangular wave: `high` while two pairs are in contact (a share
-    /// contact_ratio - 1 of each mesh period, from phase 0), `low` otherwise (N/m).
+    /// Rectangular wave: `high` while two pairs are in contact, `low`
+    /// otherwise (N/m), with the contact window at the actual centre distance d
+    /// as the potential energy method has it: double contact lasts from the
+    /// entry of a pair at the window start s_start(d), mesh phase
+    /// a = (s_start(d) - s_start(d_0)) / p_b, to the exit of the pair ahead at
+    /// the pinion tip, phase contact_ratio - 1 (which d does not move): a share
+    /// contact_ratio - 1 - a of each mesh period, contact_ratio - 1 from phase 0
+    /// at d_0. With the pair's own contact ratio these are the phases in which
+    /// [`MeshGeometry::pairs`] counts two pairs.
     Rectangular {
         /// Double-contact stiffness (N/m).
         high: f64,
@@ -448,7 +455,15 @@ impl MeshStiffness {
                 low,
                 contact_ratio,
             } => {
-                if self.mesh.phase(pinion_angle) < contact_ratio - 1.0 {
+                let (_, start, _) = self.mesh.window(d);
+                let a = (start - self.mesh.nominal_start) * self.mesh.inv_base_pitch;
+                // Mesh phase since the window start at d, in [0, 1).
+                let mut v = self.mesh.phase(pinion_angle) - a;
+                v -= (v as i64) as f64;
+                if v < 0.0 {
+                    v += 1.0;
+                }
+                if v < contact_ratio - 1.0 - a {
                     *high
                 } else {
                     *low
