@@ -433,6 +433,7 @@ fn the_rectangular_wave_follows_the_loaded_window_in_a_run() {
         let alpha0 = (pair.base_radius_sum() / pair.centre_distance).acos();
         let periods = 6.0;
         let dt = 1e-7;
+        let mut reference: Vec<Record> = Vec::new();
         for kernel in [Kernel::Reference, Kernel::Specialised] {
             let s = Settings {
                 dt,
@@ -442,6 +443,20 @@ fn the_rectangular_wave_follows_the_loaded_window_in_a_run() {
                 ..Default::default()
             };
             let (rec, _) = simulate_collect(&m, &s, &InitialCondition::StaticEquilibrium).unwrap();
+            // The kernel evaluates the wave through MeshStiffness::value: the
+            // same trajectory as the reference stepper.
+            for (a, b) in rec.iter().zip(&reference) {
+                for i in 0..NDOF {
+                    assert!(
+                        (a.u[i] - b.u[i]).abs() < 1e-12,
+                        "{law:?} t = {:e} s {}: {:e} vs {:e}",
+                        a.t,
+                        DOF_NAMES[i],
+                        a.u[i],
+                        b.u[i]
+                    );
+                }
+            }
             let mut double = 0usize;
             let mut window = 0.0;
             for r in &rec[1..] {
@@ -473,6 +488,7 @@ fn the_rectangular_wave_follows_the_loaded_window_in_a_run() {
                 want < pair.contact_ratio() - 1.0 - 5e-3,
                 "{law:?}: the load moves the window ({want})"
             );
+            reference = rec;
         }
     }
 }
