@@ -143,13 +143,12 @@ fn each_mode_vibrates_alone_at_its_frequency() {
         for j in 0..NDOF {
             assert_eq!(modes.growth_rates[j], 0.0, "{law:?} mode {j}");
             assert_eq!(modes_pem.growth_rates[j], 0.0, "{law:?} mode {j}");
-            // The potential-energy model about its own static state, with the same
-            // k: the same modes, but for the geometric stiffness of the mesh force
-            // there, which is solved with the mean stiffness at the nominal centre
-            // distance (0.8 % stiffer): 4e-6 on the two modes across the line of action.
+            // The potential-energy model about its own static state (solved with
+            // the mean stiffness at its loaded centre distance), with the same k:
+            // the same modes, to the rounding of the equilibrium's iteration.
             let d = (modes_pem.frequencies[j] - modes.frequencies[j]).abs();
             assert!(
-                d <= 1e-5 * modes.frequencies[j],
+                d <= 1e-9 * modes.frequencies[j],
                 "{law:?} mode {j}: {d} rad/s"
             );
         }
