@@ -1,5 +1,7 @@
 //! Analyses of recorded responses.
 
 pub mod doe;
+pub mod modes;
 pub mod paper;
+pub mod run;
 pub mod spectrum;

@@ -104,14 +104,14 @@ impl<'a> Stepper<'a> {
                 amix[i] = cm * a1[i] + am * a[i];
             }
             ms = self.model.residual(tf, &uf, &vf, &amix, None, &mut r);
-            let delta =
-                self.solve_tangent(tf, &uf, &ms, &s, &r)
-                    .ok_or_else(|| Error::Singular {
-                        matrix: "Newton tangent",
-                        time: t1,
-                        step,
-                        state: *u,
-                    })?;
+            let delta = self
+                .solve_tangent(tf, &uf, &ms, &s, &r)
+                .ok_or(Error::Singular {
+                    matrix: "Newton tangent",
+                    time: t1,
+                    step,
+                    state: *u,
+                })?;
             if delta.iter().any(|x| !x.is_finite()) {
                 return Err(Error::NonFinite {
                     quantity: "Newton correction".into(),
