@@ -793,6 +793,10 @@ impl Loaded {
                 LawConfig::Exact => MeshLaw::Exact,
             },
             mesh_damping_ratio: mesh.damping_ratio,
+            tensile: geardyn::model::Tensile::default_for(match mesh.law {
+                LawConfig::Paper => MeshLaw::Paper,
+                LawConfig::Exact => MeshLaw::Exact,
+            }),
             half_backlash: mesh.half_backlash_um * 1e-6,
             supports: [support(&sup.pinion), support(&sup.gear)],
             unbalance: [unb(&c.unbalance.pinion), unb(&c.unbalance.gear)],
