@@ -36,12 +36,14 @@ pub(super) struct Stepper<'a> {
     /// Newton's tolerance on the weighted change of the displacements (m).
     pub(super) tol: f64,
     pub(super) max_iter: u32,
+    /// [`Stepper::scheme`] of the run's fixed step, which most steps take.
+    fixed: Option<(Scheme, Vec6)>,
 }
 
 impl<'a> Stepper<'a> {
     pub(super) fn new(model: &'a GearPairModel, settings: &Settings) -> Self {
         let (ks, cs) = model.support_matrices();
-        Stepper {
+        let mut stepper = Stepper {
             model,
             method: settings.method,
             beta: settings.method.coefficients().3,
@@ -51,7 +53,16 @@ impl<'a> Stepper<'a> {
             weights: rotation_weights(model),
             tol: settings.newton_tolerance,
             max_iter: settings.max_newton_iterations,
-        }
+            fixed: None,
+        };
+        stepper.fixed = Some(stepper.scheme(settings.dt));
+        stepper
+    }
+
+    /// The scheme's constants for steps of `dt` and the convergence weights.
+    fn scheme(&self, dt: f64) -> (Scheme, Vec6) {
+        let s = Scheme::new(&self.method, dt);
+        (s, s.convergence_weights(&self.weights, self.tol))
     }
 
     /// Acceleration from M a = -f(u, v, t).
@@ -80,12 +91,14 @@ impl<'a> Stepper<'a> {
         [u, v, a]: [&Vec6; 3],
         step: u64,
     ) -> Result<Step> {
-        let s = Scheme::new(&self.method, dt);
+        let (s, x_weights) = match self.fixed {
+            Some((s, w)) if s.dt == dt => (s, w),
+            _ => self.scheme(dt),
+        };
         let (am, af) = (s.am, s.af);
         let (cm, cf) = (1.0 - am, 1.0 - af);
         let tf = t0 + cf * dt;
         let t1 = t0 + dt;
-        let x_weights = s.convergence_weights(&self.weights, self.tol);
         let mut a1 = *a;
         let mut u1 = [0.0; NDOF];
         let mut v1 = [0.0; NDOF];
@@ -244,6 +257,10 @@ impl<'a> Stepper<'a> {
             blocks[k] = (pq, (pq.0 * dinv[o], pq.1 * dinv[o + 1]), schur_inv);
         }
         let solve = |b: &Vec6| -> Vec6 {
+            if me == [0.0; 2] {
+                // What the arrow solve gives without couplings, bit for bit.
+                return std::array::from_fn(|i| b[i] * dinv[i]);
+            }
             let mut x = [0.0; NDOF];
             for (k, &(pq, pqi, schur_inv)) in blocks.iter().enumerate() {
                 let o = 3 * k;
