@@ -134,7 +134,7 @@ impl Settings {
         (self.duration / self.dt).round() as u64
     }
 
-    /// Checks every setting (also done by [`simulate`]).
+    /// Checks every setting (also done by [`simulate`](super::simulate)).
     pub fn validate(&self) -> Result<()> {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(Error::invalid(

@@ -18,14 +18,14 @@ use crate::stiffness::MAX_PAIRS;
 pub(super) struct Pack<L: Lane> {
     /// The constants of each lane.
     pub(super) c: Constants<L>,
-    /// The centre of each lane's [`Taylor`] polynomials, their half width.
+    /// The centre of each lane's [`Taylor`](super::surrogate::Taylor) polynomials, their half width.
     pub(super) ex_t: L,
     pub(super) ey_t: L,
     pub(super) radius: L,
     pub(super) bt_lo: L,
-    /// geo[j][q]: the coefficients of the [`Taylor`] polynomials, lane by lane.
+    /// `geo[j][q]`: the coefficients of the [`Taylor`](super::surrogate::Taylor) polynomials, lane by lane.
     pub(super) geo: [[L; NQ]; 6],
-    /// cubic[l][k][q]: the coefficients of the cubics of [`LocalGeometry`],
+    /// `cubic[l][k][q]`: the coefficients of the cubics of [`LocalGeometry`](super::LocalGeometry),
     /// for the lanes that evaluate them (whose ex_t, ey_t and radius are then
     /// the centre and half width of the cubics' square).
     pub(super) cubic: [[[L; NQ]; NODES]; NODES],

@@ -50,7 +50,7 @@
 //!   64 x 2 ulp); the small perturbation phi by its series. With equal x and y
 //!   support terms the Schur complement of the arrow block is a constant.
 //! - **Several simulations at once.** The loop is written once, generic over
-//!   the lane type ([`lane::Lane`]): `f64` for one simulation, [`X4`] for four
+//!   the lane type ([`Lane`]): `f64` for one simulation, [`X4`] for four
 //!   side by side in AVX registers (`simulate_batch`). Every lane performs the
 //!   same operations in the same order, so a lane's results are a single
 //!   run's bit for bit; what differs between lanes is data (masks select per
