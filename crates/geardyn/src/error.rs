@@ -117,6 +117,38 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// A configuration text that does not fit its schema: a TOML syntax error,
+    /// an unknown key or value, a value of the wrong type, a missing key or section.
+    #[error("{}{message}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
+    Schema {
+        /// Line of the text (from 1), where known.
+        line: Option<usize>,
+        /// The dotted TOML key concerned, e.g. `pair.modxe_mm`, where known.
+        key: Option<String>,
+        /// For an unknown key or value, the allowed one closest to it (a
+        /// dotted key, or a value), if one is close enough to be a typo.
+        suggestion: Option<String>,
+        /// What is wrong, with the allowed keys or values.
+        message: String,
+    },
+    /// An input file (a configuration, or a file it names) that cannot be used:
+    /// the file and the error found in it, whose fields are TOML keys.
+    #[error("{}", in_file_message(path, error))]
+    Config {
+        /// The file, as it was given.
+        path: String,
+        /// What is wrong: [`Error::Schema`], [`Error::InvalidInput`] (its `field`
+        /// the TOML key), [`Error::InvalidTable`], or [`Error::Io`] for a file
+        /// that cannot be read.
+        error: Box<Error>,
+    },
+}
+
+fn in_file_message(path: &str, error: &Error) -> String {
+    match error {
+        Error::Io { path: p, reason } if p == path => format!("cannot read {path}: {reason}"),
+        e => format!("{path}: {e}"),
+    }
 }
 
 impl Error {
@@ -132,6 +164,14 @@ impl Error {
             value: value.to_string(),
             reason: reason.into(),
             allowed: allowed.into(),
+        }
+    }
+
+    /// Builds an [`Error::Config`]: `error`, found in the input file `path`.
+    pub fn in_file(path: impl AsRef<std::path::Path>, error: Error) -> Self {
+        Error::Config {
+            path: path.as_ref().display().to_string(),
+            error: Box::new(error),
         }
     }
 
@@ -164,10 +204,13 @@ impl Error {
         }
     }
 
-    /// The field that failed, where the error names one.
+    /// The field that failed, where the error names one (for an error in a
+    /// configuration file, the TOML key).
     pub fn field(&self) -> Option<&str> {
         match self {
             Error::InvalidInput { field, .. } => Some(field),
+            Error::Schema { key, .. } => key.as_deref(),
+            Error::Config { error, .. } => error.field(),
             _ => None,
         }
     }

@@ -17,6 +17,8 @@
 //! ```
 
 pub mod analysis;
+#[cfg(feature = "config")]
+pub mod config;
 pub mod error;
 pub mod fastmath;
 pub mod geometry;

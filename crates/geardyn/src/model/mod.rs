@@ -37,6 +37,11 @@ pub const DOF_NAMES: [&str; NDOF] = ["x_p", "y_p", "phi_p", "x_g", "y_g", "phi_g
 
 /// The form of the mesh law (physics notes section 3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "config",
+    derive(serde::Deserialize, serde::Serialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum MeshLaw {
     /// As the paper writes it (Kim 2010, Yi 2019): p = (y_p - y_g) cos psi +
     /// (x_p - x_g) sin psi + r_bp th_p + r_bg th_g - e, dead zone of half width
