@@ -1,15 +1,13 @@
 //! `geardyn doe`: a factorial design of experiments over any config keys.
 
-use crate::config::{self, input_error, Config, Loaded};
-use crate::simulate_cmd::lib_error;
-use crate::stiffness_cmd::write_atomic;
+use crate::design::{self, AnalysisConfig};
+use crate::output::write_atomic;
 use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{
     cases_per_batch, full_factorial, level_means, numbered, run_parallel, two_level_effects, Case,
     Factor,
 };
 use geardyn::analysis::paper::{run_and_analyse_batch, SpectralRun, CHANNELS};
-use geardyn::analysis::spectrum::Window;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -42,124 +40,6 @@ pub struct FactorConfig {
     pub levels: Vec<f64>,
 }
 
-/// `[analysis]`.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct AnalysisConfig {
-    /// DFT window length (s).
-    #[serde(default = "default_window")]
-    pub window_s: f64,
-    /// Start-up time skipped (s).
-    #[serde(default)]
-    pub skip_s: f64,
-    /// Sampling interval (s), a multiple of the base config's dt.
-    #[serde(default = "default_interval")]
-    pub sample_interval_s: f64,
-    /// `rectangular`, `hann` or `flat_top`.
-    #[serde(default = "default_window_kind")]
-    pub window: String,
-}
-
-pub(crate) fn default_window() -> f64 {
-    0.125
-}
-fn default_interval() -> f64 {
-    1e-5
-}
-fn default_window_kind() -> String {
-    "rectangular".into()
-}
-
-impl Default for AnalysisConfig {
-    fn default() -> Self {
-        AnalysisConfig {
-            window_s: default_window(),
-            skip_s: 0.0,
-            sample_interval_s: default_interval(),
-            window: default_window_kind(),
-        }
-    }
-}
-
-/// Sets the dotted `key` of a parsed config to `value` (the key must exist).
-pub fn set_key(root: &mut toml::Value, key: &str, value: f64) -> std::result::Result<(), String> {
-    let mut cur = root;
-    let parts: Vec<&str> = key.split('.').collect();
-    for (i, p) in parts.iter().enumerate() {
-        let table = cur
-            .as_table_mut()
-            .ok_or_else(|| format!("`{key}`: `{p}` is not inside a table"))?;
-        if i + 1 == parts.len() {
-            let old = table.get(*p).ok_or_else(|| {
-                format!("`{key}` is not in the base config (set it there first, to any value)")
-            })?;
-            let new = match old {
-                toml::Value::Integer(_) if value.fract() == 0.0 && value.abs() < 9e15 => {
-                    toml::Value::Integer(value as i64)
-                }
-                toml::Value::Float(_) | toml::Value::Integer(_) => toml::Value::Float(value),
-                _ => return Err(format!("`{key}` is not a number in the base config")),
-            };
-            table.insert((*p).to_string(), new);
-            return Ok(());
-        }
-        cur = table
-            .get_mut(*p)
-            .ok_or_else(|| format!("`{key}`: no table `{p}` in the base config"))?;
-    }
-    Err(format!("`{key}`: empty key"))
-}
-
-/// Reads the base config that `path` names (relative to it) and applies the
-/// overrides: (its path, its text, the parsed and overridden config).
-pub fn load_base(
-    path: &Path,
-    base: &Path,
-    overrides: &std::collections::BTreeMap<String, f64>,
-) -> Result<(PathBuf, String, toml::Value)> {
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read the base config {}: {e}",
-            base_path.display()
-        )))
-    })?;
-    let mut value: toml::Value =
-        toml::from_str(&base_text).map_err(|e| input_error(&base_path, e))?;
-    for (k, v) in overrides {
-        set_key(&mut value, k, *v).map_err(|e| input_error(path, format!("overrides: {e}")))?;
-    }
-    Ok((base_path, base_text, value))
-}
-
-/// The window function named in `[analysis] window`.
-pub fn parse_window(path: &Path, name: &str) -> Result<Window> {
-    match name {
-        "rectangular" => Ok(Window::Rectangular),
-        "hann" => Ok(Window::Hann),
-        "flat_top" => Ok(Window::FlatTop),
-        other => Err(input_error(
-            path,
-            format!("`analysis.window` = {other:?}: allowed rectangular, hann, flat_top"),
-        )),
-    }
-}
-
-/// The config of one case.
-fn case_config(
-    base: &toml::Value,
-    factors: &[FactorConfig],
-    case: &Case,
-) -> std::result::Result<Config, String> {
-    let mut v = base.clone();
-    for (f, &l) in factors.iter().zip(&case.levels) {
-        for k in &f.keys {
-            set_key(&mut v, k, f.levels[l])?;
-        }
-    }
-    v.try_into::<Config>().map_err(|e| e.to_string())
-}
-
 fn peaks_json(a: &geardyn::analysis::paper::Analysed) -> serde_json::Value {
     serde_json::json!({
         "channels": CHANNELS.map(|(n, _)| n),
@@ -172,18 +52,6 @@ fn peaks_json(a: &geardyn::analysis::paper::Analysed) -> serde_json::Value {
         "contact_losses": a.stats.contact_losses,
         "wall_time_s": a.stats.wall_time_s,
     })
-}
-
-/// FNV-1a, a fixed 64-bit hash: identifies a design across runs and builds.
-pub fn fnv1a(parts: &[&str]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for p in parts {
-        for b in p.bytes().chain(std::iter::once(0)) {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    format!("{h:016x}")
 }
 
 /// A finished case read back for `--resume`: its result if the file belongs to this design.
@@ -200,31 +68,30 @@ fn finished(path: &Path, fingerprint: &str, levels: &[f64]) -> Option<serde_json
 
 /// Runs `geardyn doe`.
 pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -> Result<()> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read {}: {e}",
-            path.display()
-        )))
-    })?;
-    let doe: DoeConfig = toml::from_str(&text).map_err(|e| input_error(path, e))?;
+    let (text, doe): (String, DoeConfig) = design::read(path)?;
     if doe.factors.is_empty() {
-        return Err(input_error(
+        return Err(design::invalid(
             path,
-            "`factors`: at least one factor is needed",
-        ));
+            "factors",
+            "[]",
+            "no factor",
+            "at least one [[factors]]",
+        )
+        .into());
     }
     for (i, f) in doe.factors.iter().enumerate() {
         if f.levels.is_empty() || f.levels.iter().any(|l| !l.is_finite()) || f.keys.is_empty() {
-            return Err(input_error(
+            return Err(design::invalid(
                 path,
-                format!(
-                    "`factors[{i}]` ({}): needs keys and at least one finite level",
-                    f.name
-                ),
-            ));
+                format!("factors[{i}]"),
+                &f.name,
+                "a factor needs keys and levels",
+                "one key or more and one finite level or more",
+            )
+            .into());
         }
     }
-    let (base_path, base_text, base) = load_base(path, &doe.base, &doe.overrides)?;
+    let (_, base_text, base) = design::load_base(path, &doe.base, &doe.overrides)?;
     let factors: Vec<Factor> = doe
         .factors
         .iter()
@@ -234,24 +101,26 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         })
         .collect();
     let cases = full_factorial(&factors);
-    let window = parse_window(path, &doe.analysis.window)?;
+    let window = doe.analysis.window(path)?;
     // Build and check every case before running any.
     let mut sims = Vec::new();
     for c in &cases {
-        let cfg = case_config(&base, &doe.factors, c)
-            .map_err(|e| input_error(path, format!("case {}: {e}", c.index)))?;
-        let loaded = Loaded {
-            config: cfg,
-            path: base_path.clone(),
-        };
-        let sim = loaded
+        let mut config = base.clone();
+        for (f, &l) in doe.factors.iter().zip(&c.levels) {
+            for k in &f.keys {
+                config.set_key(k, f.levels[l]).with_context(|| {
+                    format!("{}: factor `{}` (case {})", path.display(), f.name, c.index)
+                })?;
+            }
+        }
+        let sim = config
             .simulation()
             .with_context(|| format!("case {}", c.index))?;
         sims.push(sim);
     }
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let fingerprint = fnv1a(&[&text, &base_text]);
+    let fingerprint = design::fingerprint(&[&text, &base_text]);
     let case_file = |c: &Case| out.join("cases").join(format!("case_{:05}.json", c.index));
     let level_values = |c: &Case| -> Vec<f64> {
         factors
@@ -404,7 +273,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
                 }
                 table.push('\n');
             }
-            Err(e) => failed.push(format!("case {}: {}", c.index, lib_error(path, e.clone()))),
+            Err(e) => failed.push(format!("case {}: {}", c.index, base.input_error(e.clone()))),
         }
     }
     write_atomic(&out.join("responses.csv"), table.as_bytes())?;

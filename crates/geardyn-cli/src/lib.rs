@@ -1,9 +1,11 @@
-//! The `geardyn` command's building blocks: TOML configuration, subcommands,
-//! result files and plots. The binary (`src/main.rs`) only parses the command
-//! line and maps errors to exit codes; everything here can be tested directly.
+//! The `geardyn` command's building blocks: subcommands, designs of
+//! experiments and sweeps, result files and plots; configuration files are
+//! the library's (`geardyn::config`). The binary (`src/main.rs`) only parses
+//! the command line and maps errors to exit codes; everything here can be
+//! tested directly.
 
 pub mod bench_cmd;
-pub mod config;
+pub mod design;
 pub mod doe_cmd;
 pub mod output;
 pub mod plot;

@@ -2,11 +2,9 @@
 //!
 //! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
 
-use geardyn_cli::{
-    bench_cmd, config, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd, sweep_cmd,
-};
+use geardyn_cli::{bench_cmd, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd, sweep_cmd};
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -296,12 +294,23 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.downcast_ref::<config::InputError>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+/// 2 for bad input (a value, a table, a configuration or design file), 1
+/// for a run that failed or anything else.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use geardyn::Error;
+    match e.chain().find_map(|c| c.downcast_ref::<Error>()) {
+        Some(
+            Error::InvalidInput { .. }
+            | Error::InvalidTable { .. }
+            | Error::Schema { .. }
+            | Error::Config { .. },
+        ) => 2,
+        _ => 1,
     }
 }
 
@@ -327,12 +336,15 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Sweep { action: Some(SweepAction::Collect { dir, resubmit, slurm }), .. } => {
             sweep_cmd::collect(&dir, resubmit.then(|| slurm.options()).as_ref())
         }
-        Command::Sweep { action: None, config, out, threads, resume, quiet } => match (config, out) {
-            (Some(c), Some(o)) => sweep_cmd::run_local(&c, &o, threads, resume, quiet),
-            _ => Err(anyhow::Error::new(config::InputError(
-                "usage: geardyn sweep SWEEP.toml --out DIR (or geardyn sweep plan|run-case|collect ...)".into(),
-            ))),
-        },
+        Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet } => {
+            sweep_cmd::run_local(&c, &o, threads, resume, quiet)
+        }
+        Command::Sweep { action: None, .. } => Cli::command()
+            .error(
+                clap::error::ErrorKind::MissingRequiredArgument,
+                "usage: geardyn sweep SWEEP.toml --out DIR (or geardyn sweep plan|run-case|collect ...)",
+            )
+            .exit(),
         Command::Doe {
             config,
             out,

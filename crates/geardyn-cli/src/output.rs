@@ -1,12 +1,35 @@
-//! Result files: streamed CSV and NPZ (one float64 array per channel), written
-//! under temporary names and renamed when complete, so that a killed run
-//! never leaves a file that looks finished.
+//! Result files: streamed CSV and NPZ (one float64 array per channel) and
+//! every other file, written under temporary names and renamed when
+//! complete, so that a killed run never leaves a file that looks finished.
 
 use anyhow::{Context, Result};
 use geardyn::integrate::{Record, RecordSink};
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+/// Writes a file through a temporary file and a rename, so that a killed run leaves no half file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// One sample of the mesh stiffness curve: a row of `mesh_stiffness.csv` and a point of its plot.
+pub struct Sample {
+    /// Pinion angle (rad).
+    pub angle: f64,
+    /// Mesh phase (-).
+    pub phase: f64,
+    /// Mesh stiffness (N/m).
+    pub k_mesh: f64,
+    /// Pairs in contact.
+    pub pairs: usize,
+    /// Stiffness of the pair that enters contact at angle 0, while in contact (N/m) (unscaled PEM).
+    pub k_pair: Option<f64>,
+}
 
 /// Channel names (with units) in file order.
 pub const CHANNELS: [&str; 19] = [

@@ -1,6 +1,6 @@
 //! PNG and SVG plots.
 
-use crate::stiffness_cmd::{write_atomic, Sample};
+use crate::output::{write_atomic, Sample};
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;

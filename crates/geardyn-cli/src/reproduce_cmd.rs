@@ -1,8 +1,8 @@
 //! `geardyn reproduce paper`: the paper's Tables 2 and 3 and Figure 2.
 
+use crate::output::write_atomic;
 use crate::plot;
-use crate::stiffness_cmd::write_atomic;
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::two_level_effects;
 use geardyn::analysis::paper::{
     reproduce, table_2_design, CaseResult, PaperOptions, SpectralRun, CHANNELS, PAPER_TABLE_3,
@@ -242,7 +242,7 @@ pub fn run(a: &Args) -> Result<()> {
     }
     let mut ok = Vec::new();
     for r in results {
-        ok.push(r.map_err(|e| anyhow!("a simulation failed: {e}"))?);
+        ok.push(r.context("a simulation failed")?);
     }
     let (effects_csv, effects_md) = effects(&ok);
     let md = format!(

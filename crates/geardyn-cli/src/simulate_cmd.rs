@@ -1,33 +1,22 @@
 //! `geardyn simulate`: one time integration with streamed result files.
 
-use crate::config::{self, InputError};
-use crate::output::{channel_names, FileSink};
-use crate::stiffness_cmd::write_atomic;
+use crate::output::{channel_names, write_atomic, FileSink};
 use anyhow::Result;
+use geardyn::config::Config;
 use geardyn::integrate::{simulate, static_equilibrium, InitialCondition};
 use serde_json::json;
 use std::path::Path;
 
-/// Maps a library error: bad input exits 2, a failed run 1.
-pub fn lib_error(path: &Path, e: geardyn::Error) -> anyhow::Error {
-    match e {
-        geardyn::Error::InvalidInput { .. } | geardyn::Error::InvalidTable { .. } => {
-            config::input_error(path, config::map_field(e))
-        }
-        other => anyhow::Error::new(other),
-    }
-}
-
 /// Runs `geardyn simulate`.
 pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
-    let loaded = config::load(path)?;
-    let sim = loaded.simulation()?;
+    let config = Config::load(path)?;
+    let sim = config.simulation()?;
     let model = &sim.model;
     let s = &sim.settings;
     // Check the start before opening any file.
     let u0 = match sim.initial {
         InitialCondition::StaticEquilibrium => {
-            Some(static_equilibrium(model).map_err(|e| lib_error(path, e))?)
+            Some(static_equilibrium(model).map_err(|e| config.input_error(e))?)
         }
         _ => None,
     };
@@ -62,7 +51,7 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
     let p = &model.params;
     let mut info = json!({
         "config_file": path.display().to_string(),
-        "config": loaded.config,
+        "config": config,
         "derived": {
             "masses_kg": model.masses(),
             "inertias_kg_m2": model.inertias(),
@@ -123,14 +112,7 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
         }
         Err(e) => {
             eprintln!("the {rows} rows recorded before the failure are in {}/response.csv and response.npz", out.display());
-            Err(match e {
-                geardyn::Error::InvalidInput { .. } => anyhow::Error::new(InputError(format!(
-                    "{}: {}",
-                    path.display(),
-                    config::map_field(e)
-                ))),
-                other => anyhow::Error::new(other),
-            })
+            Err(config.input_error(e).into())
         }
     }
 }

@@ -1,8 +1,9 @@
 //! `geardyn stiffness`: the mesh stiffness report, its CSV and its plots.
 
-use crate::config::{self, Loaded};
+use crate::output::{write_atomic, Sample};
 use crate::plot;
 use anyhow::{Context, Result};
+use geardyn::config::Config;
 use geardyn::geometry::GearPair;
 use geardyn::stiffness::pem::SAINSOT_RANGE;
 use geardyn::stiffness::{
@@ -27,7 +28,8 @@ fn tooth_json(c: &ToothCompliance) -> Value {
 
 /// The report as JSON (the text output prints the same values).
 fn report(
-    loaded: &Loaded,
+    path: &Path,
+    config: &Config,
     pair: &GearPair,
     model: &MeshStiffness,
     direct: Option<&PairStiffness>,
@@ -37,19 +39,19 @@ fn report(
     let (lo, hi, mean) = model.extremes(d, EXTREME_SAMPLES);
     let w = pair.window(d);
     let mut v = json!({
-        "config": loaded.path.display().to_string(),
+        "config": path.display().to_string(),
         "contact_ratio": pair.contact_ratio(),
         "k_max": hi,
         "k_min": lo,
         "k_mean": mean,
         "units": "stiffness in N/m, compliance in m/N, lengths in m",
-        "model": format!("{:?}", loaded.config.stiffness.model),
+        "model": format!("{:?}", config.stiffness.model),
         "centre_distance_m": d,
         "operating_pressure_angle_deg": w.pressure_angle.to_degrees(),
         "base_pitch_m": pair.base_pitch,
         "contact_start_m": w.start,
         "contact_end_m": w.end,
-        "scaled": loaded.config.stiffness.scale.is_some(),
+        "scaled": config.stiffness.scale.is_some(),
         "scale_offset_n_per_m": model.offset,
         "scale_factor": model.factor,
         "gears": {
@@ -217,11 +219,11 @@ fn term_study(pair: &GearPair) -> String {
 
 /// Runs `geardyn stiffness`.
 pub fn run(path: &Path, json_out: bool, out: Option<&Path>, study: bool) -> Result<()> {
-    let loaded = config::load(path)?;
-    let pair = loaded.pair()?;
-    let (model, direct) = loaded.mesh_stiffness(&pair)?;
+    let config = Config::load(path)?;
+    let pair = config.pair()?;
+    let (model, direct) = config.mesh_stiffness(&pair)?;
     let warnings = warnings_of(direct.as_ref());
-    let v = report(&loaded, &pair, &model, direct.as_ref(), &warnings);
+    let v = report(path, &config, &pair, &model, direct.as_ref(), &warnings);
     if json_out {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -251,20 +253,6 @@ pub fn run(path: &Path, json_out: bool, out: Option<&Path>, study: bool) -> Resu
     Ok(())
 }
 
-/// One sample of the mesh stiffness curve.
-pub struct Sample {
-    /// Pinion angle (rad).
-    pub angle: f64,
-    /// Mesh phase (-).
-    pub phase: f64,
-    /// Mesh stiffness (N/m).
-    pub k_mesh: f64,
-    /// Pairs in contact.
-    pub pairs: usize,
-    /// Stiffness of the pair that enters contact at angle 0, while in contact (N/m) (unscaled PEM).
-    pub k_pair: Option<f64>,
-}
-
 /// The curve over two mesh periods.
 pub fn samples(
     pair: &GearPair,
@@ -291,15 +279,6 @@ pub fn samples(
             }
         })
         .collect()
-}
-
-/// Writes a file through a temporary file and a rename, so that a killed run leaves no half file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    Ok(())
 }
 
 fn write_outputs(

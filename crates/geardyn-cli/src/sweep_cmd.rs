@@ -2,9 +2,8 @@
 //! on a cluster (`plan`, `run-case`, `collect`), with one folder as the only
 //! shared state.
 
-use crate::config::{self, input_error, Config, Loaded};
-use crate::doe_cmd::{fnv1a, load_base, parse_window, set_key, AnalysisConfig};
-use crate::stiffness_cmd::write_atomic;
+use crate::design::{self, AnalysisConfig};
+use crate::output::write_atomic;
 use anyhow::{anyhow, Context, Result};
 use geardyn::analysis::doe::{
     cases_per_batch, full_factorial, numbered, run_parallel, Case, Factor,
@@ -12,6 +11,7 @@ use geardyn::analysis::doe::{
 use geardyn::analysis::paper::{
     natural_frequencies, run_and_analyse, run_and_analyse_batch, Analysed, SpectralRun, CHANNELS,
 };
+use geardyn::config::{Config, Simulation};
 use geardyn::model::ste::SplitMix64;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -101,14 +101,20 @@ pub struct Plan {
     pub chunk: usize,
 }
 
-fn values_of(p: &ParameterConfig, path: &Path) -> Result<Vec<f64>> {
-    let bad = |why: String| input_error(path, format!("parameter `{}`: {why}", p.name));
+fn values_of(p: &ParameterConfig, i: usize, path: &Path) -> geardyn::Result<Vec<f64>> {
+    let bad = |value: String, why: &str, allowed: &str| {
+        design::invalid(path, format!("parameters[{i}]"), value, why, allowed)
+    };
     let given = [p.values.is_some(), p.linear.is_some(), p.log.is_some()]
         .iter()
         .filter(|b| **b)
         .count();
     if given != 1 {
-        return Err(bad("give exactly one of `values`, `linear`, `log`".into()));
+        return Err(bad(
+            p.name.clone(),
+            "a parameter takes its values from one source",
+            "exactly one of `values`, `linear`, `log`",
+        ));
     }
     let v: Vec<f64> = if let Some(v) = &p.values {
         v.clone()
@@ -118,14 +124,16 @@ fn values_of(p: &ParameterConfig, path: &Path) -> Result<Vec<f64>> {
             (_, Some(r)) => (r, true),
             _ => unreachable!("checked above"),
         };
+        let range = format!("{} to {} with {} values", r.from, r.to, r.count);
         if r.count < 2 || r.count > 1_000_000 || !r.from.is_finite() || !r.to.is_finite() {
-            return Err(bad(format!(
-                "range {} to {} with {} values: need finite ends and 2 to 1000000 values",
-                r.from, r.to, r.count
-            )));
+            return Err(bad(
+                range,
+                "not a range",
+                "finite ends and 2 to 1000000 values",
+            ));
         }
         if log && (r.from <= 0.0 || r.to <= 0.0) {
-            return Err(bad("a log range needs positive ends".into()));
+            return Err(bad(range, "a log range needs positive ends", "ends > 0"));
         }
         (0..r.count)
             .map(|i| {
@@ -139,37 +147,39 @@ fn values_of(p: &ParameterConfig, path: &Path) -> Result<Vec<f64>> {
             .collect()
     };
     if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
-        return Err(bad("needs at least one finite value".into()));
+        return Err(bad(
+            format!("{v:?}"),
+            "no values, or values that are not finite",
+            "one finite value or more",
+        ));
     }
     Ok(v)
 }
 
 /// Reads a sweep file and lays out its cases (and checks every case config).
 pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read {}: {e}",
-            path.display()
-        )))
-    })?;
-    let sw: SweepConfig = toml::from_str(&text)
-        .map_err(|e| input_error(path, config::explain_toml_error(&text, &e)))?;
+    let (text, sw): (String, SweepConfig) = design::read(path)?;
     if sw.parameters.is_empty() {
-        return Err(input_error(
+        return Err(design::invalid(
             path,
-            "`parameters`: at least one parameter is needed",
-        ));
+            "parameters",
+            "[]",
+            "no parameter",
+            "at least one [[parameters]]",
+        )
+        .into());
     }
     if chunk == 0 {
-        return Err(input_error(path, "--chunk must be at least 1"));
+        return Err(geardyn::Error::invalid("--chunk", 0, "no case per task", ">= 1").into());
     }
-    let (base_path, base_text, base) = load_base(path, &sw.base, &sw.overrides)?;
-    parse_window(path, &sw.analysis.window)?;
+    let (base_path, base_text, base) = design::load_base(path, &sw.base, &sw.overrides)?;
+    sw.analysis.window(path)?;
     let values: Vec<Vec<f64>> = sw
         .parameters
         .iter()
-        .map(|p| values_of(p, path))
-        .collect::<Result<_>>()?;
+        .enumerate()
+        .map(|(i, p)| values_of(p, i, path))
+        .collect::<geardyn::Result<_>>()?;
     let cases: Vec<Vec<f64>> = match sw.sampling {
         None => {
             let factors: Vec<Factor> = sw
@@ -188,10 +198,14 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
         }
         Some(s) => {
             if s.samples == 0 || s.samples > 10_000_000 {
-                return Err(input_error(
+                return Err(design::invalid(
                     path,
-                    format!("`sampling.samples` = {}: allowed 1 to 10000000", s.samples),
-                ));
+                    "sampling.samples",
+                    s.samples,
+                    "out of range",
+                    "1 to 10000000",
+                )
+                .into());
             }
             let mut rng = SplitMix64::new(s.seed);
             (0..s.samples)
@@ -217,13 +231,13 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
         }
     };
     let keys: Vec<Vec<String>> = sw.parameters.iter().map(|p| p.keys.clone()).collect();
-    let base_toml = toml::to_string(&base).context("cannot write the base config")?;
+    let base_toml = base.to_toml()?;
     // Check every case before anything runs.
     for (i, c) in cases.iter().enumerate() {
-        case_loaded(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+        case_config(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
     }
     Ok(Plan {
-        design: fnv1a(&[&text, &base_text, &chunk.to_string()]),
+        design: design::fingerprint(&[&text, &base_text, &chunk.to_string()]),
         names: sw.parameters.iter().map(|p| p.name.clone()).collect(),
         keys,
         cases,
@@ -234,25 +248,20 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     })
 }
 
-fn case_loaded(
+/// The config of one case: the plan's base with each parameter's keys set to its value.
+fn case_config(
     base_toml: &str,
     base_path: &Path,
     keys: &[Vec<String>],
     values: &[f64],
-) -> Result<Loaded> {
-    let mut v: toml::Value = toml::from_str(base_toml)?;
+) -> geardyn::Result<Config> {
+    let mut config = Config::from_toml_str_at(base_toml, base_path)?;
     for (ks, x) in keys.iter().zip(values) {
         for k in ks {
-            set_key(&mut v, k, *x).map_err(|e| input_error(base_path, e))?;
+            config.set_key(k, *x)?;
         }
     }
-    let config: Config = v
-        .try_into()
-        .map_err(|e: toml::de::Error| input_error(base_path, e.to_string()))?;
-    Ok(Loaded {
-        config,
-        path: base_path.to_path_buf(),
-    })
+    Ok(config)
 }
 
 fn case_file(dir: &Path, i: usize) -> PathBuf {
@@ -274,12 +283,12 @@ fn is_finished(dir: &Path, plan: &Plan, i: usize) -> bool {
 /// runs bit for bit; `wall_time_s` is then the batch's), others one by one.
 fn run_cases(dir: &Path, plan: &Plan, cases: &[usize]) -> std::result::Result<(), String> {
     // Load every case; a case that does not load fails alone.
-    let loaded: Vec<Result<(config::Simulation, SpectralRun)>> = cases
+    let loaded: Vec<Result<(Simulation, SpectralRun)>> = cases
         .iter()
         .map(|&i| {
-            let loaded = case_loaded(&plan.base_toml, &plan.base_path, &plan.keys, &plan.cases[i])?;
-            let sim = loaded.simulation()?;
-            let window = parse_window(&plan.base_path, &plan.analysis.window)?;
+            let config = case_config(&plan.base_toml, &plan.base_path, &plan.keys, &plan.cases[i])?;
+            let sim = config.simulation()?;
+            let window = plan.analysis.window(&plan.base_path)?;
             let run = SpectralRun {
                 dt: sim.settings.dt,
                 window_length: plan.analysis.window_s,
@@ -292,7 +301,7 @@ fn run_cases(dir: &Path, plan: &Plan, cases: &[usize]) -> std::result::Result<()
             Ok((sim, run))
         })
         .collect();
-    let ok: Vec<&(config::Simulation, SpectralRun)> =
+    let ok: Vec<&(Simulation, SpectralRun)> =
         loaded.iter().filter_map(|l| l.as_ref().ok()).collect();
     let batched = ok.len() == cases.len() && ok.windows(2).all(|w| w[0].1 == w[1].1);
     let analysed: Vec<Result<Analysed>> = if batched && !ok.is_empty() {
@@ -368,10 +377,13 @@ fn write_plan(dir: &Path, plan: &Plan) -> Result<()> {
 fn read_plan(dir: &Path) -> Result<Plan> {
     let p = dir.join("plan.json");
     let text = std::fs::read_to_string(&p).map_err(|e| {
-        anyhow::Error::new(config::InputError(format!(
-            "cannot read {} (run `geardyn sweep plan` first): {e}",
-            p.display()
-        )))
+        geardyn::Error::in_file(
+            &p,
+            geardyn::Error::Io {
+                path: p.display().to_string(),
+                reason: format!("{e} (run `geardyn sweep plan` first)"),
+            },
+        )
     })?;
     Ok(serde_json::from_str(&text)?)
 }
@@ -450,10 +462,13 @@ pub fn run_case(dir: &Path, task: usize) -> Result<()> {
     let p = read_plan(dir)?;
     let n = tasks(&p);
     if task >= n {
-        return Err(anyhow::Error::new(config::InputError(format!(
-            "--case {task}: the plan has tasks 0 to {}",
-            n - 1
-        ))));
+        return Err(geardyn::Error::invalid(
+            "--case",
+            task,
+            "the plan has no such task",
+            format!("0 to {}", n - 1),
+        )
+        .into());
     }
     let from = task * p.chunk;
     let to = (from + p.chunk).min(p.cases.len());
@@ -470,10 +485,13 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
     if resume {
         if let Ok(old) = read_plan(dir) {
             if old.design != p.design {
-                return Err(anyhow::Error::new(config::InputError(format!(
-                    "--resume: {} holds another sweep (the design changed)",
-                    dir.display()
-                ))));
+                return Err(geardyn::Error::invalid(
+                    "--resume",
+                    dir.display(),
+                    "the folder holds another sweep (the design changed)",
+                    "the folder of the same sweep, or a new one",
+                )
+                .into());
             }
         }
     }
@@ -664,10 +682,10 @@ fn speed_marks(p: &Plan) -> Vec<f64> {
     {
         return Vec::new();
     }
-    let Ok(loaded) = case_loaded(&p.base_toml, &p.base_path, &p.keys, &p.cases[0]) else {
+    let Ok(config) = case_config(&p.base_toml, &p.base_path, &p.keys, &p.cases[0]) else {
         return Vec::new();
     };
-    let Ok(sim) = loaded.simulation() else {
+    let Ok(sim) = config.simulation() else {
         return Vec::new();
     };
     let z = sim.model.params.pair.pinion.teeth as f64;

@@ -1,35 +1,10 @@
 //! End-to-end tests of the `geardyn` command.
 
+mod common;
+
+use common::{geardyn, json, root as repo_root, tmp};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn geardyn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_geardyn"))
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .expect("the geardyn binary runs")
-}
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
-}
+use std::process::Output;
 
 #[test]
 fn stiffness_json_of_the_paper_pair() {

@@ -6,9 +6,9 @@
 //! `PROPTEST_CASES=50000 cargo test --release -p geardyn-cli --test fuzz`
 //! (two properties: 100,000 inputs).
 
+use geardyn::config::Config;
 use geardyn::geometry::{BasicRack, GearPair, GearSpec, Material, PairSpec};
 use geardyn::stiffness::{MeshStiffness, PairStiffness, PemTables, StiffnessShape, StiffnessTerms};
-use geardyn_cli::config::{explain_toml_error, Config, Loaded};
 use proptest::prelude::*;
 use std::path::PathBuf;
 
@@ -94,17 +94,18 @@ fn apply(text: &str, edits: &[Edit]) -> String {
 }
 
 fn check_config(text: &str) -> Result<(), TestCaseError> {
-    let config: Config = match toml::from_str(text) {
+    let loaded = match Config::from_toml_str_at(text, "fuzz.toml") {
         Ok(c) => c,
-        Err(e) => {
-            let msg = explain_toml_error(text, &e);
+        Err(geardyn::Error::Config { error, .. }) => {
+            let msg = error.to_string();
             prop_assert!(!msg.is_empty());
             return Ok(());
         }
-    };
-    let loaded = Loaded {
-        config,
-        path: PathBuf::from("fuzz.toml"),
+        Err(e) => {
+            return Err(TestCaseError::fail(format!(
+                "not an error of the file: {e}"
+            )))
+        }
     };
     let Ok(pair) = loaded.pair() else {
         return Ok(());

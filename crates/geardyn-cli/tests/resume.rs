@@ -1,23 +1,14 @@
 //! A design of experiments killed part-way and resumed gives the same table,
 //! recomputes no finished case, and a diverging case fails alone.
 
+mod common;
+
+use common::{command, s, with_sim1};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn setup(name: &str, levels: &str) -> (PathBuf, PathBuf) {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::copy(
-        root().join("examples/paper/sim1.toml"),
-        dir.join("sim1.toml"),
-    )
-    .unwrap();
     let design = format!(
         r#"
 base = "sim1.toml"
@@ -31,22 +22,20 @@ levels = {levels}
 window_s = 0.1
 "#
     );
-    std::fs::write(dir.join("doe.toml"), design).unwrap();
-    (dir.clone(), dir.join("doe.toml"))
+    with_sim1(name, "doe.toml", &design)
 }
 
 fn doe(design: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_geardyn"));
-    c.args([
+    let mut c = command(&[
         "doe",
-        design.to_str().unwrap(),
+        s(design),
         "--out",
-        out.to_str().unwrap(),
+        s(out),
         "--quiet",
         "--threads",
         "1",
-    ])
-    .args(extra);
+    ]);
+    c.args(extra);
     c
 }
 

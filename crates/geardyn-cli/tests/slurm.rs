@@ -2,26 +2,17 @@
 //! (`.ci/slurm.sh start`) and runs this test with `--ignored`; it needs
 //! `sbatch` and `SLURM_CONF` (docs/cluster.md).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn geardyn(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_geardyn"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{geardyn, with_sim1};
+use std::process::Command;
 
 #[test]
 #[ignore = "needs a running Slurm cluster: .ci/slurm.sh start"]
 fn sweep_as_a_slurm_job_array_matches_the_local_run() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let dir: PathBuf = Path::new(env!("CARGO_TARGET_TMPDIR")).join("slurm_sweep");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::copy(root.join("examples/paper/sim1.toml"), dir.join("sim1.toml")).unwrap();
-    std::fs::write(
-        dir.join("sweep.toml"),
+    let (dir, cfg) = with_sim1(
+        "slurm_sweep",
+        "sweep.toml",
         r#"
 base = "sim1.toml"
 [overrides]
@@ -37,9 +28,7 @@ values = [0.0, 1.0e-4]
 [analysis]
 window_s = 0.01
 "#,
-    )
-    .unwrap();
-    let cfg = dir.join("sweep.toml");
+    );
     let (local, array) = (dir.join("local"), dir.join("array"));
     let o = geardyn(&[
         "sweep",

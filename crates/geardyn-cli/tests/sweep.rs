@@ -1,29 +1,12 @@
 //! Sweeps: on this machine and as job-array tasks, with the same table; resume;
 //! missing cases and the resubmission script; seeded random sampling.
 
+mod common;
+
+use common::{command, geardyn, s, with_sim1};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn geardyn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_geardyn"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn setup(name: &str, params: &str) -> (PathBuf, PathBuf) {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::copy(
-        root().join("examples/paper/sim1.toml"),
-        dir.join("sim1.toml"),
-    )
-    .unwrap();
     let text = format!(
         r#"
 base = "sim1.toml"
@@ -34,8 +17,7 @@ base = "sim1.toml"
 window_s = 0.01
 "#
     );
-    std::fs::write(dir.join("sweep.toml"), text).unwrap();
-    (dir.clone(), dir.join("sweep.toml"))
+    with_sim1(name, "sweep.toml", &text)
 }
 
 const SPEEDS: &str = r#"
@@ -44,10 +26,6 @@ name = "speed"
 keys = ["operating.pinion_speed_rad_s"]
 linear = { from = 300.0, to = 900.0, count = 3 }
 "#;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn local_and_job_array_runs_give_the_same_table() {
@@ -199,18 +177,17 @@ linear = { from = 300.0, to = 1000.0, count = 8 }
     assert_eq!(bytes.len(), 128 + 8 * 8);
 
     let part = dir.join("part");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_geardyn"))
-        .args([
-            "sweep",
-            s(&cfg),
-            "--out",
-            s(&part),
-            "--quiet",
-            "--threads",
-            "1",
-        ])
-        .spawn()
-        .unwrap();
+    let mut child = command(&[
+        "sweep",
+        s(&cfg),
+        "--out",
+        s(&part),
+        "--quiet",
+        "--threads",
+        "1",
+    ])
+    .spawn()
+    .unwrap();
     let count = |d: &Path| {
         std::fs::read_dir(d.join("cases"))
             .map(|r| {

@@ -1,0 +1,131 @@
+//! What designs of experiments (`geardyn doe`) and sweeps (`geardyn sweep`)
+//! share: the base configuration with its overrides, the spectrum settings,
+//! and the fingerprint that identifies a design across runs.
+
+use anyhow::{Context, Result};
+use geardyn::analysis::spectrum::Window;
+use geardyn::config::{self, Config};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `[analysis]`: the spectrum of every case.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisConfig {
+    /// DFT window length (s).
+    #[serde(default = "default_window")]
+    pub window_s: f64,
+    /// Start-up time skipped (s).
+    #[serde(default)]
+    pub skip_s: f64,
+    /// Sampling interval (s), a multiple of the base config's dt.
+    #[serde(default = "default_interval")]
+    pub sample_interval_s: f64,
+    /// `rectangular`, `hann` or `flat_top`.
+    #[serde(default = "default_window_kind")]
+    pub window: String,
+}
+
+fn default_window() -> f64 {
+    0.125
+}
+fn default_interval() -> f64 {
+    1e-5
+}
+fn default_window_kind() -> String {
+    "rectangular".into()
+}
+
+impl Default for AnalysisConfig {
+    fn default() -> Self {
+        AnalysisConfig {
+            window_s: default_window(),
+            skip_s: 0.0,
+            sample_interval_s: default_interval(),
+            window: default_window_kind(),
+        }
+    }
+}
+
+impl AnalysisConfig {
+    /// The window function named in `analysis.window` of the file `path`.
+    pub fn window(&self, path: &Path) -> geardyn::Result<Window> {
+        match self.window.as_str() {
+            "rectangular" => Ok(Window::Rectangular),
+            "hann" => Ok(Window::Hann),
+            "flat_top" => Ok(Window::FlatTop),
+            other => Err(geardyn::Error::in_file(
+                path,
+                geardyn::Error::invalid(
+                    "analysis.window",
+                    format!("{other:?}"),
+                    "unknown window",
+                    "rectangular, hann, flat_top",
+                ),
+            )),
+        }
+    }
+}
+
+/// Reads a design file (of any schema `T`): its text and its content.
+pub fn read<T: serde::de::DeserializeOwned>(path: &Path) -> geardyn::Result<(String, T)> {
+    let text = config::read_text(path)?;
+    let design = config::deserialize(&text, Some(path))?;
+    Ok((text, design))
+}
+
+/// Reads the base config that the design file `path` names (relative to it)
+/// and applies the overrides: (its path, its text, the overridden config).
+pub fn load_base(
+    path: &Path,
+    base: &Path,
+    overrides: &BTreeMap<String, f64>,
+) -> Result<(PathBuf, String, Config)> {
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let base_text = config::read_text(&base_path)?;
+    let mut config = Config::from_toml_str_at(&base_text, &base_path)?;
+    for (k, v) in overrides {
+        config
+            .set_key(k, *v)
+            .with_context(|| format!("{}: [overrides]", path.display()))?;
+    }
+    Ok((base_path, base_text, config))
+}
+
+/// An input error of the design file `path`: the `field` (a key of the
+/// design, or a command-line option), its value, why, and what is allowed.
+pub fn invalid(
+    path: &Path,
+    field: impl Into<String>,
+    value: impl std::fmt::Display,
+    reason: impl Into<String>,
+    allowed: impl Into<String>,
+) -> geardyn::Error {
+    geardyn::Error::in_file(path, geardyn::Error::invalid(field, value, reason, allowed))
+}
+
+/// The fingerprint of a design: FNV-1a, a fixed 64-bit hash of its parts
+/// (the texts that define it), the same across runs and builds.
+pub fn fingerprint(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in p.bytes().chain(std::iter::once(0)) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fingerprint_is_fnv1a_of_the_parts() {
+        // FNV-1a of the empty input is its offset basis; of one NUL byte:
+        assert_eq!(fingerprint(&[""]), "af63bd4c8601b7df");
+        assert_ne!(fingerprint(&["ab", "c"]), fingerprint(&["a", "bc"]));
+    }
+}
