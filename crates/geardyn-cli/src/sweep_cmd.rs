@@ -450,7 +450,7 @@ pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions) -> Result<(
         sbatch(dir, &p, o, &format!("0-{}", n - 1)).as_bytes(),
     )?;
     println!(
-        "{} cases in {n} tasks; submit with: sbatch {}/job.sbatch, then: geardyn sweep collect {0}",
+        "{} cases in {n} tasks; submit with: sbatch {}/job.sbatch, then: geardyn sweep collect {1}",
         p.cases.len(),
         dir.display()
     );

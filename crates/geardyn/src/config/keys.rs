@@ -110,6 +110,13 @@ fn explain(
     }
 }
 
+/// The unknown name of serde's "unknown field `x`, expected ...".
+fn unknown_field(msg: &str) -> Option<&str> {
+    msg.strip_prefix("unknown field `")
+        .and_then(|r| r.split_once('`'))
+        .map(|(name, _)| name)
+}
+
 /// A TOML text's deserialization error with its line, the dotted key, and for
 /// an unknown key or value the closest allowed one.
 pub(super) fn explain_text_error(text: &str, e: &toml::de::Error) -> Error {
@@ -118,31 +125,41 @@ pub(super) fn explain_text_error(text: &str, e: &toml::de::Error) -> Error {
     };
     let before = &text[..span.start.min(text.len())];
     let line = before.matches('\n').count() + 1;
-    let key = text
-        .lines()
-        .nth(line - 1)
-        .and_then(|l| l.split_once('='))
+    let line_text = text.lines().nth(line - 1).unwrap_or("");
+    let key = line_text
+        .split_once('=')
         .map(|(k, _)| k.trim().trim_matches('"').to_string())
         .filter(|k| !k.is_empty() && !k.starts_with('['));
-    // The table the key is in: the last header above the error's position
-    // (not the header the error may itself be on).
-    let table = before
-        .lines()
-        .rev()
-        .skip(usize::from(!before.ends_with('\n')))
-        .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
-        .unwrap_or_default();
-    let on_header = text
-        .lines()
-        .nth(line - 1)
-        .is_some_and(|l| l.trim_start().starts_with('['));
-    let table = if on_header {
-        // An unknown table's header: its name is relative to the top.
-        parent_of_header(text.lines().nth(line - 1).unwrap_or(""), e.message())
+    let header_name = |l: &str| {
+        l.trim()
+            .trim_matches(|c| c == '[' || c == ']')
+            .trim()
+            .to_string()
+    };
+    let (table, key) = if line_text.trim_start().starts_with('[') {
+        // On a table header `[a.b.c]` an unknown name is one of its parts, in
+        // the table of the parts before it; a missing key is in the table.
+        let name = header_name(line_text);
+        let parts: Vec<&str> = name.split('.').map(str::trim).collect();
+        let missing = e
+            .message()
+            .strip_prefix("missing field `")
+            .and_then(|r| r.split_once('`'))
+            .map(|(m, _)| m.to_string());
+        match unknown_field(e.message()).and_then(|u| parts.iter().position(|p| *p == u)) {
+            Some(i) => (parts[..i].join("."), None),
+            None => (name, missing),
+        }
     } else {
-        table
+        // A key: in the table of the last header above it.
+        let table = before
+            .lines()
+            .rev()
+            .map(str::trim)
+            .find(|l| l.starts_with('['))
+            .map(header_name)
+            .unwrap_or_default();
+        (table, key)
     };
     explain(
         e.message(),
@@ -153,35 +170,12 @@ pub(super) fn explain_text_error(text: &str, e: &toml::de::Error) -> Error {
     )
 }
 
-/// For an error on a table header `[a.b.c]` about the name `c` (or `b`), the
-/// dotted table that holds that name (`a.b`, or `a`).
-fn parent_of_header(header: &str, msg: &str) -> String {
-    let name = header
-        .trim()
-        .trim_matches(|c| c == '[' || c == ']')
-        .trim()
-        .to_string();
-    let parts: Vec<&str> = name.split('.').map(str::trim).collect();
-    let unknown = msg
-        .strip_prefix("unknown field `")
-        .and_then(|r| r.split_once('`'))
-        .map(|(n, _)| n);
-    match unknown.and_then(|u| parts.iter().position(|p| *p == u)) {
-        Some(i) => parts[..i].join("."),
-        None => String::new(),
-    }
-}
-
 /// The deserialization error of a value in which `key` was just set: the key
 /// names where it is.
 pub(super) fn explain_value_error(key: &str, e: &toml::de::Error) -> Error {
     let msg = e.message();
     let parts: Vec<&str> = key.split('.').collect();
-    let unknown = msg
-        .strip_prefix("unknown field `")
-        .and_then(|r| r.split_once('`'))
-        .map(|(n, _)| n);
-    match unknown.and_then(|u| parts.iter().rposition(|p| *p == u)) {
+    match unknown_field(msg).and_then(|u| parts.iter().rposition(|p| *p == u)) {
         Some(i) => explain(msg, None, &parts[..i].join("."), None, None),
         None => {
             let (table, last) = key.rsplit_once('.').unwrap_or(("", key));

@@ -207,28 +207,24 @@ impl Config {
         out
     }
 
-    /// The configuration as TOML text, every key with a default written out.
-    /// It parses back into an equal configuration.
+    /// The configuration as TOML text, every key with a default written out:
+    /// [`Config::from_toml_str`] parses it back into the same sections.
     pub fn to_toml(&self) -> Result<String> {
-        toml::to_string(self).map_err(|e| {
-            self.in_file(Error::Schema {
-                line: None,
-                key: None,
-                suggestion: None,
-                message: format!("cannot be written as TOML: {e}"),
-            })
-        })
+        toml::to_string(self).map_err(|e| self.unwritable(e))
     }
 
     /// The configuration as a TOML value (a table), every key with a default written out.
     fn to_value(&self) -> Result<Value> {
-        Value::try_from(self).map_err(|e| {
-            self.in_file(Error::Schema {
-                line: None,
-                key: None,
-                suggestion: None,
-                message: format!("cannot be written as TOML: {e}"),
-            })
+        Value::try_from(self).map_err(|e| self.unwritable(e))
+    }
+
+    /// A value set in code that TOML cannot hold (an integer beyond i64).
+    fn unwritable(&self, e: toml::ser::Error) -> Error {
+        self.in_file(Error::Schema {
+            line: None,
+            key: None,
+            suggestion: None,
+            message: format!("cannot be written as TOML: {e}"),
         })
     }
 

@@ -151,6 +151,15 @@ fn errors_name_the_file_and_the_toml_key() {
 }
 
 #[test]
+fn a_missing_key_is_named() {
+    let e = Config::from_toml_str(&sim1_text().replace("teeth = 21", "")).unwrap_err();
+    assert_eq!(e.field(), Some("pinion.teeth"), "{e}");
+    assert!(e.to_string().contains("missing field `teeth`"), "{e}");
+    let e = Config::from_toml_str(&sim1_text().replace("[material]", "[materials]")).unwrap_err();
+    assert_eq!(e.field(), Some("materials"), "{e}");
+}
+
+#[test]
 fn an_unknown_table_gets_the_closest_one() {
     let e = Config::from_toml_str(&sim1_text().replace("[mesh]", "[meshx]")).unwrap_err();
     assert_eq!(e.field(), Some("meshx"), "{e}");
