@@ -123,7 +123,7 @@ pub(super) fn explain_text_error(text: &str, e: &toml::de::Error) -> Error {
     let Some(span) = e.span() else {
         return explain(e.message(), None, "", None, Some(e.to_string()));
     };
-    let before = &text[..span.start.min(text.len())];
+    let before = text.get(..span.start).unwrap_or(text);
     let line = before.matches('\n').count() + 1;
     let line_text = text.lines().nth(line - 1).unwrap_or("");
     let key = line_text
