@@ -4,7 +4,7 @@
 //! beside it) and rasterised in Rust, so no system font or font library is used.
 //! The SVG files name the same font first (`font-family="DejaVu Sans, sans-serif"`).
 
-use crate::stiffness_cmd::{write_atomic, Sample};
+use crate::output::{write_atomic, Sample};
 use ab_glyph::{point, Font, FontRef, GlyphId, PxScale, PxScaleFont, ScaleFont};
 use anyhow::{anyhow, Result};
 use plotters::coord::types::RangedCoordf64;

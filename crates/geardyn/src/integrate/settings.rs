@@ -315,6 +315,11 @@ impl Default for Adaptive {
 
 /// Which implementation of the fixed-step integration to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "config",
+    derive(serde::Deserialize, serde::Serialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Kernel {
     /// The specialised kernel where it applies (Newmark, fixed steps, meshing
     /// gears), the reference stepper otherwise.
