@@ -31,63 +31,9 @@ pub struct Sample {
     pub k_pair: Option<f64>,
 }
 
-/// Channel names (with units) in file order.
-pub const CHANNELS: [&str; 19] = [
-    "t_s",
-    "x_p_m",
-    "y_p_m",
-    "phi_p_rad",
-    "x_g_m",
-    "y_g_m",
-    "phi_g_rad",
-    "vx_p_m_s",
-    "vy_p_m_s",
-    "wphi_p_rad_s",
-    "vx_g_m_s",
-    "vy_g_m_s",
-    "wphi_g_rad_s",
-    "dte_m",
-    "mesh_force_n",
-    "k_mesh_n_per_m",
-    "contact",
-    "centre_distance_m",
-    "pressure_angle_rad",
-];
-
-/// The extra channel after [`CHANNELS`].
-pub const LAST_CHANNEL: &str = "half_backlash_m";
-
-fn values(r: &Record) -> [f64; 20] {
-    let m = &r.mesh;
-    [
-        r.t,
-        r.u[0],
-        r.u[1],
-        r.u[2],
-        r.u[3],
-        r.u[4],
-        r.u[5],
-        r.v[0],
-        r.v[1],
-        r.v[2],
-        r.v[3],
-        r.v[4],
-        r.v[5],
-        m.dte,
-        m.force,
-        m.stiffness,
-        m.contact.code() as f64,
-        m.centre_distance,
-        m.pressure_angle,
-        m.backlash,
-    ]
-}
-
-/// All channel names.
+/// All channel names, in file order ([`Record::CHANNELS`]).
 pub fn channel_names() -> Vec<&'static str> {
-    let mut v = CHANNELS.to_vec();
-    v.push(LAST_CHANNEL);
-    v
+    Record::CHANNELS.to_vec()
 }
 
 /// Length of the fixed NPY header we write (a multiple of 64).
@@ -113,6 +59,8 @@ pub struct FileSink {
     csv: BufWriter<File>,
     npy: Vec<BufWriter<File>>,
     rows: u64,
+    /// Rows in which the flanks touch but the law's force pulls ([`geardyn::model::MeshState::tensile`]).
+    tensile: u64,
     progress: Option<indicatif::ProgressBar>,
 }
 
@@ -136,12 +84,13 @@ impl FileSink {
             csv,
             npy,
             rows: 0,
+            tensile: 0,
             progress,
         })
     }
 
     fn write(&mut self, r: &Record) -> std::io::Result<()> {
-        let v = values(r);
+        let v = r.values();
         let mut line = String::with_capacity(400);
         for (i, x) in v.iter().enumerate() {
             if i > 0 {
@@ -159,7 +108,13 @@ impl FileSink {
             f.write_all(&x.to_le_bytes())?;
         }
         self.rows += 1;
+        self.tensile += u64::from(r.mesh.tensile);
         Ok(())
+    }
+
+    /// The share of the rows so far in which the mesh law's force pulls (-).
+    pub fn tensile_share(&self) -> f64 {
+        self.tensile as f64 / self.rows.max(1) as f64
     }
 
     /// Completes the files: patches the NPY headers, zips them into response.npz and

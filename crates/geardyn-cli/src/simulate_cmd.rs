@@ -2,6 +2,7 @@
 
 use crate::output::{channel_names, write_atomic, FileSink};
 use anyhow::Result;
+use geardyn::analysis::modes::natural_modes;
 use geardyn::config::Config;
 use geardyn::integrate::{simulate, static_equilibrium, InitialCondition};
 use serde_json::json;
@@ -39,15 +40,11 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    let tensile_share = sink.tensile_share();
     let rows = sink.finish()?;
-    // Linear natural frequencies about the static state with the mean mesh stiffness.
-    let modes = u0.map(|u| {
-        let (_, _, k_mean) = model
-            .params
-            .stiffness
-            .extremes(model.params.pair.centre_distance, 4096);
-        model.linearise_numeric(0.0, &u, k_mean).modes().frequencies
-    });
+    // Linear modes about the static state with the mean mesh stiffness at its
+    // loaded centre distance (the full non-symmetric eigenproblem).
+    let modes = u0.and_then(|_| natural_modes(model).ok());
     let p = &model.params;
     let mut info = json!({
         "config_file": path.display().to_string(),
@@ -61,13 +58,15 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
             "mesh_frequency_rad_s": model.mesh_frequency(),
             "contact_ratio": p.pair.contact_ratio(),
             "static_equilibrium": u0,
-            "linear_natural_frequencies_rad_s": modes,
+            "linear_natural_frequencies_rad_s": modes.as_ref().map(|m| m.frequencies),
+            "linear_growth_rates_1_s": modes.as_ref().map(|m| m.growth_rates),
             "dt_s": s.dt,
             "steps": steps,
             "record_every": s.record_every,
         },
         "channels": channel_names(),
         "rows": rows,
+        "tensile_share": tensile_share,
     });
     match &result {
         Ok(st) => {
