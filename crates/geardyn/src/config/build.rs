@@ -288,6 +288,7 @@ impl Config {
             stiffness,
             mesh_law: mesh.law,
             mesh_damping_ratio: mesh.damping_ratio,
+            tensile: crate::model::Tensile::default_for(mesh.law),
             half_backlash: mesh.half_backlash_um * 1e-6,
             supports: [sup.pinion.to_support(), sup.gear.to_support()],
             unbalance: [
