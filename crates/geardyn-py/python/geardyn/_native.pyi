@@ -1,0 +1,101 @@
+"""Type stubs of geardyn._native, the compiled part of geardyn (SI units)."""
+
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+#: The recorded channels (``geardyn::integrate::Record::CHANNELS``).
+CHANNELS: List[str]
+#: Table 3's channels: y_p, x_p, y_g, x_g.
+PAPER_CHANNELS: List[str]
+#: The paper's Table 3: per simulation, amplitudes (um) of y_p, x_p, y_g, x_g, then their frequencies (rad/s).
+PAPER_TABLE_3: List[List[float]]
+
+_Path = Union[str, "os.PathLike[str]"]
+_F64 = npt.NDArray[np.float64]
+
+class Config:
+    """A geardyn configuration (the CLI's TOML format, units in the key names); immutable."""
+
+    @staticmethod
+    def load(path: _Path) -> "Config":
+        """Reads and checks a TOML configuration file; raises geardyn.ConfigError."""
+    @staticmethod
+    def from_toml(text: str, path: Optional[_Path] = None) -> "Config":
+        """Parses TOML text; with ``path``, as if read from that file."""
+    @staticmethod
+    def from_dict(d: Mapping[str, Any], path: Optional[_Path] = None) -> "Config":
+        """Makes a configuration from a dict of sections (the form of ``to_dict``)."""
+    def to_dict(self) -> Dict[str, Any]:
+        """The sections as a dict, every key with a default written out."""
+    def to_toml(self) -> str:
+        """The configuration as TOML text, every key with a default written out."""
+    def with_values(self, values: Mapping[str, Any]) -> "Config":
+        """A copy with dotted keys set, e.g. ``{"operating.pinion_speed_rad_s": 900.0}``."""
+    def get(self, key: str, *default: Any) -> Any:
+        """The value at a dotted key (defaults included); ``default`` or KeyError if unset."""
+    def validate(self) -> None:
+        """Checks every value as a run would; raises geardyn.ConfigError."""
+    @property
+    def path(self) -> Optional[str]:
+        """The file the configuration was read from, if any."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> Tuple[Any, Tuple[str, Optional[str]]]: ...
+
+def simulate(config: Config) -> Dict[str, Any]:
+    """One run: ``channels`` (name -> float64 array), ``stats``, ``derived``,
+    ``natural_frequencies_rad_s``, ``sample_interval_s`` (s) and ``error``
+    (the SimulationError of a failed run, or None)."""
+
+def simulate_plain(config: Config) -> Tuple[float, int]:
+    """The same run through the Rust library alone: (wall time (s), records)."""
+
+def stiffness(config: Config, samples_per_period: int = 500) -> Dict[str, Any]:
+    """Contact ratio, k_max/k_min/k_mean (N/m) and the curve over two mesh periods."""
+
+def amplitude_spectrum(
+    x: _F64, dt_s: float, window: str = "rectangular", remove_mean: bool = True
+) -> Tuple[_F64, _F64, float]:
+    """(bin frequencies (rad/s), amplitudes, bin spacing (rad/s))."""
+
+def highest_peak(
+    frequencies: _F64, amplitudes: _F64, resolution: float, band: Optional[Tuple[float, float]] = None
+) -> Optional[Tuple[int, float, float, float]]:
+    """(bin, frequency (rad/s), amplitude, interpolated frequency (rad/s)) or None."""
+
+def cases_per_batch(cases: int, workers: int) -> int:
+    """Cases per batch so that every worker gets one (1 to 4)."""
+
+def full_factorial_levels(level_counts: Sequence[int]) -> List[List[int]]:
+    """Level indices per case of the full factorial design, the first factor fastest."""
+
+def effects(levels: Sequence[Sequence[float]], response: Sequence[float]) -> Dict[str, Any]:
+    """``{"main", "interactions"}`` of a two-level design, else ``{"level_means"}``."""
+
+def run_group(
+    configs: Sequence[Config],
+    window_s: float = 0.125,
+    skip_s: float = 0.0,
+    sample_interval_s: float = 1e-5,
+    window: str = "rectangular",
+) -> List[Dict[str, Any]]:
+    """Runs and analyses cases as ``geardyn sweep``/``doe`` do; per case the responses or ``{"error": exc}``."""
+
+def reproduce_paper(
+    law: str,
+    dt_s: float,
+    adaptive_tolerance_m: Optional[float],
+    window_s: float,
+    skip_s: float,
+    window: str,
+    initial: str,
+    threads: int,
+    keep: Sequence[int],
+) -> List[Dict[str, Any]]:
+    """The paper's eight simulations, analysed as ``geardyn reproduce paper`` does."""
+
+def panic_for_test(message: str) -> None:
+    """Panics in the native code (raises geardyn.InternalError)."""
