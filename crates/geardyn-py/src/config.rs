@@ -179,7 +179,17 @@ impl Config {
             )));
         };
         let value = to_value(d.as_any(), "")?;
-        let text = value.to_string();
+        let text = toml::to_string(&value).map_err(|e| {
+            to_py(
+                py,
+                &Error::Schema {
+                    line: None,
+                    key: None,
+                    suggestion: None,
+                    message: format!("cannot be written as TOML: {e}"),
+                },
+            )
+        })?;
         let parsed = match path {
             Some(p) => LibConfig::from_toml_str_at(&text, p),
             None => LibConfig::from_toml_str(&text),
