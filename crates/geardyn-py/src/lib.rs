@@ -5,7 +5,7 @@
 //! what each returns. Everything is in SI units, with units in the names.
 //!
 //! Long runs release the GIL and run on a worker thread while the calling
-//! thread checks for signals every [`run::SIGNAL_POLL`]: Ctrl-C raises
+//! thread checks for signals every 20 ms: Ctrl-C raises
 //! `KeyboardInterrupt` at once and stops the run at its next output sample.
 //! A panic in the library becomes `geardyn.InternalError`, never an abort.
 

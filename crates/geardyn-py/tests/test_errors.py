@@ -71,10 +71,16 @@ def test_ctrl_c_raises_keyboard_interrupt_promptly(sim1):
         sent["t"] = time.perf_counter()
         os.kill(os.getpid(), signal.SIGINT)
 
-    threading.Thread(target=interrupt, daemon=True).start()
-    start = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        geardyn.simulate(cfg)
+    # Python's own Ctrl-C handler, also where SIGINT was ignored when the
+    # interpreter started (a job in the background of a shell).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Thread(target=interrupt, daemon=True).start()
+        start = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            geardyn.simulate(cfg)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     latency = time.perf_counter() - sent["t"]
     print(f"KeyboardInterrupt {latency * 1e3:.1f} ms after SIGINT")
     assert sent["t"] - start > 0.4
