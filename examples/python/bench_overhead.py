@@ -42,7 +42,7 @@ def main() -> None:
             t = time.perf_counter()
             r = geardyn.simulate(cfg)
             py.append(time.perf_counter() - t)
-            assert r.stats["steps"] == 1_000_000 and r.n_samples == records
+            assert r.stats is not None and r.stats["steps"] == 1_000_000 and r.n_samples == records
         a, b = statistics.median(rust), statistics.median(py)
         print(f"{every:>8} steps {records:>9} {a:>9.4f} {b:>10.4f} {b / a:>11.3f}")
 

@@ -47,7 +47,7 @@ def main() -> None:
     # Speeds where the mesh frequency z_p * Omega_p meets a natural frequency.
     w = geardyn.simulate(cfg.with_values({"integrator.duration_s": 10 * args.dt})).natural_frequencies_rad_s
     z = cfg.get("pinion.teeth")
-    marks = [x / z for x in w[1:] if args.lo <= x / z <= args.hi]
+    marks = [] if w is None else [x / z for x in w[1:] if args.lo <= x / z <= args.hi]
     for s, a, k in zip(speeds, table["dte_amplitude_m"], table["dynamic_factor"]):
         print(f"{s:8.1f} rad/s  DTE amplitude {a * 1e6:8.4f} um  dynamic factor {k:6.3f}")
     print("mesh resonances at", ", ".join(f"{m:.1f}" for m in marks) or "none", "rad/s")

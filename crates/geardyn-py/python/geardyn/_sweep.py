@@ -16,6 +16,8 @@ from ._table import DoeTable, Table
 __all__ = ["sweep", "doe", "RESPONSES"]
 
 Keys = Union[str, Tuple[str, ...]]
+#: Values of a parameter: a sequence of numbers or a 1-D numpy array.
+Values = Union[Sequence[float], np.ndarray]
 
 #: The responses of every case, per translation channel of the paper's Table 3
 #: (``y_p``, ``x_p``, ``y_g``, ``x_g``): the highest peak of its amplitude
@@ -33,7 +35,7 @@ RESPONSES: Tuple[str, ...] = tuple(
 _STATS = ("steps", "kernel_steps", "newton_iterations", "contact_losses", "wall_time_s")
 
 
-def _parameters(parameters: Mapping[Keys, Sequence[float]], what: str) -> List[Tuple[str, Tuple[str, ...], np.ndarray]]:
+def _parameters(parameters: Mapping[Keys, Values], what: str) -> List[Tuple[str, Tuple[str, ...], np.ndarray]]:
     if not isinstance(parameters, Mapping) or not parameters:
         raise ValueError(f"{what}: give a non-empty mapping of dotted key -> values")
     out = []
@@ -105,7 +107,7 @@ def _run(
             own.shutdown(wait=False, cancel_futures=True)
 
 
-def _table(params, levels, results, cls=Table, **extra) -> Table:
+def _table(params, levels, results) -> Table:
     n = len(results)
     cols: Dict[str, np.ndarray] = {"case": np.arange(n, dtype=np.int64)}
     for (name, _, values), k in zip(params, range(len(params))):
@@ -122,7 +124,7 @@ def _table(params, levels, results, cls=Table, **extra) -> Table:
     for key in ("steps", "kernel_steps", "newton_iterations", "contact_losses"):
         cols[key] = np.array([r.get(key, -1) for r in results], dtype=np.int64)
     cols["error"] = np.array([str(r["error"]) if "error" in r else "" for r in results], dtype=str)
-    return cls(cols, **extra)
+    return Table(cols)
 
 
 def _analysis(window_s: float, skip_s: float, sample_interval_s: float, window: str) -> Dict[str, Any]:
@@ -139,7 +141,7 @@ def _as_config(config: Any) -> Config:
 
 def sweep(
     config: Union[Config, str, "os.PathLike[str]"],
-    parameters: Mapping[Keys, Sequence[float]],
+    parameters: Mapping[Keys, Values],
     *,
     threads: Optional[int] = None,
     executor: Optional[cf.Executor] = None,
@@ -178,7 +180,7 @@ def sweep(
 
 def doe(
     config: Union[Config, str, "os.PathLike[str]"],
-    factors: Mapping[Keys, Sequence[float]],
+    factors: Mapping[Keys, Values],
     *,
     threads: Optional[int] = None,
     executor: Optional[cf.Executor] = None,
@@ -198,7 +200,7 @@ def doe(
     params = _parameters(factors, "doe factors")
     levels, configs = _case_configs(cfg, params)
     results = _run(configs, _analysis(window_s, skip_s, sample_interval_s, window), threads, executor, chunk)
-    table = _table(params, levels, results, cls=DoeTable, effects=None)
+    table = DoeTable(_table(params, levels, results), None)
     if all("error" not in r for r in results):
         names = [name for name, _, _ in params]
         level_values = [list(map(float, v)) for _, _, v in params]

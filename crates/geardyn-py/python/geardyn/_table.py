@@ -17,7 +17,9 @@ def _suffix(path: PathLike) -> str:
 
 
 def _save_npz(path: PathLike, arrays: Mapping[str, np.ndarray]) -> None:
-    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+    # (Called through Any: numpy's stubs read the names as its own keyword arguments.)
+    savez: Any = np.savez
+    savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
 
 
 def _save_hdf5(path: PathLike, arrays: Mapping[str, np.ndarray]) -> None:
