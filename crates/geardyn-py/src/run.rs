@@ -199,17 +199,33 @@ pub fn simulate<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-/// The same run as `simulate` through the Rust library alone, into a
-/// `Vec<Record>` with the GIL released and no signal checks: its wall time
-/// (s) and the number of records. For the overhead benchmark
-/// (`examples/python/bench_overhead.py`).
+/// Takes records and keeps none.
+struct Discard;
+
+impl RecordSink for Discard {
+    fn record(&mut self, _: &Record) -> geardyn::Result<()> {
+        Ok(())
+    }
+}
+
+/// The same run as `simulate` through the Rust library alone, with the GIL
+/// released and no signal checks: into a `Vec<Record>`
+/// ([`geardyn::integrate::simulate_collect`]), or with `keep = False` into a
+/// sink that drops every record. Returns the wall time (s) and the number
+/// of records. For the overhead benchmark (`examples/python/bench_overhead.py`).
 #[pyfunction]
-pub fn simulate_plain(py: Python<'_>, config: &Config) -> PyResult<(f64, usize)> {
+#[pyo3(signature = (config, keep = true))]
+pub fn simulate_plain(py: Python<'_>, config: &Config, keep: bool) -> PyResult<(f64, u64)> {
     let sim = config.inner.simulation().map_err(|e| to_py(py, &e))?;
     let r = py.detach(|| {
         let clock = Instant::now();
-        let r = geardyn::integrate::simulate_collect(&sim.model, &sim.settings, &sim.initial);
-        r.map(|(records, _)| (clock.elapsed().as_secs_f64(), records.len()))
+        if keep {
+            let r = geardyn::integrate::simulate_collect(&sim.model, &sim.settings, &sim.initial);
+            r.map(|(records, _)| (clock.elapsed().as_secs_f64(), records.len() as u64))
+        } else {
+            let r = lib_simulate(&sim.model, &sim.settings, &sim.initial, &mut Discard);
+            r.map(|st| (clock.elapsed().as_secs_f64(), st.records))
+        }
     });
     r.map_err(|e| to_py(py, &e))
 }

@@ -50,8 +50,9 @@ def simulate(config: Config) -> Dict[str, Any]:
     ``natural_frequencies_rad_s``, ``sample_interval_s`` (s) and ``error``
     (the SimulationError of a failed run, or None)."""
 
-def simulate_plain(config: Config) -> Tuple[float, int]:
-    """The same run through the Rust library alone: (wall time (s), records)."""
+def simulate_plain(config: Config, keep: bool = True) -> Tuple[float, int]:
+    """The same run through the Rust library alone, records kept in a Vec or
+    dropped: (wall time (s), records)."""
 
 def stiffness(config: Config, samples_per_period: int = 500) -> Dict[str, Any]:
     """Contact ratio, k_max/k_min/k_mean (N/m) and the curve over two mesh periods."""
