@@ -15,8 +15,8 @@
 use std::sync::OnceLock;
 
 use geardyn::analysis::paper::{
-    reproduce, run_and_analyse, run_case, Analysed, CaseResult, PaperOptions, SpectralRun,
-    PAPER_TABLE_3,
+    natural_frequencies, reproduce, run_and_analyse, run_case, Analysed, CaseResult, PaperOptions,
+    SpectralRun, PAPER_TABLE_3,
 };
 use geardyn::analysis::spectrum::{amplitude_spectrum, Window};
 use geardyn::geometry::GearPair;
@@ -152,13 +152,13 @@ fn fast_and_adaptive_modes_give_the_dt_1e9_table() {
     ));
     let (peaks, bins) = largest_differences(&fast, reference);
     eprintln!("fast: {peaks:e} um highest peaks, {bins:e} um paper bins");
-    assert_rounds_to("fast, highest peaks", peaks, "3.7e-5");
-    assert_rounds_to("fast, paper bins", bins, "2.0e-4");
+    assert_rounds_to("fast, highest peaks", peaks, "2.3e-5");
+    assert_rounds_to("fast, paper bins", bins, "1.7e-4");
     let default = table(&adaptive(REPRODUCE_TOLERANCE));
     let (peaks, bins) = largest_differences(&default, reference);
     eprintln!("adaptive: {peaks:e} um highest peaks, {bins:e} um paper bins");
     assert_rounds_to("adaptive, highest peaks", peaks, "7.2e-4");
-    assert_rounds_to("adaptive, paper bins", bins, "9.8e-5");
+    assert_rounds_to("adaptive, paper bins", bins, "9.9e-5");
     // Steps per case, quoted in thousands: 115,000 to 117,000.
     let steps = default.iter().map(|r| r.stats.steps);
     let thousands = |s: u64| (s as f64 / 1e3).round();
@@ -176,13 +176,13 @@ fn fast_and_adaptive_modes_give_the_dt_1e9_table() {
 fn adaptive_tolerance_trades_steps_for_accuracy_as_tabulated() {
     // (tolerance m, steps of the largest case, times fewer, largest difference um)
     const ROWS: [(f64, u64, &str, &str); 7] = [
-        (1e-12, 196_016, "638", "2.3e-4"),
-        (3e-12, 142_415, "878", "4.7e-4"),
-        (5e-12, 124_685, "1002", "6.5e-4"),
-        (6e-12, 117_224, "1066", "7.2e-4"),
-        (7e-12, 112_714, "1109", "7.9e-4"),
-        (1e-11, 101_368, "1233", "9.97e-4"),
-        (3e-11, 77_726, "1608", "1.9e-3"),
+        (1e-12, 195_946, "638", "2.3e-4"),
+        (3e-12, 142_439, "877", "4.7e-4"),
+        (5e-12, 124_773, "1002", "6.5e-4"),
+        (6e-12, 117_161, "1067", "7.2e-4"),
+        (7e-12, 112_662, "1109", "7.9e-4"),
+        (1e-11, 101_460, "1232", "9.97e-4"),
+        (3e-11, 77_848, "1606", "1.9e-3"),
     ];
     assert_eq!(ROWS[3].0, REPRODUCE_TOLERANCE, "the default row");
     let reference = reference_table();
@@ -267,10 +267,10 @@ fn a_rectangular_stiffness_wave_keeps_the_pinion_peak_at_the_second_mesh_harmoni
         );
     });
     let (peak, f, bin263, harmonic) = pinion_y(&m, &a);
-    assert_rounds_to("rectangular, highest", peak, "2.225");
+    assert_rounds_to("rectangular, highest", peak, "2.200");
     assert_rounds_to("rectangular, frequency", f, "26389.4");
-    assert_rounds_to("rectangular, bin 263", bin263, "0.920");
-    assert_rounds_to("rectangular, 2 w_mesh", harmonic, "2.225");
+    assert_rounds_to("rectangular, bin 263", bin263, "0.952");
+    assert_rounds_to("rectangular, 2 w_mesh", harmonic, "2.200");
 }
 
 /// docs/validation/paper.md (b), last row of the table: with polar inertias
@@ -300,7 +300,7 @@ fn doubled_polar_inertias_move_the_pinion_peak_to_the_papers_mesh_bin() {
 fn pinion_x_over_y_in_the_mesh_bin_is_tan_psi_for_any_pressure_angle() {
     // (pressure angle deg, y_p um, x_p um, x/y, tan psi)
     const ROWS: [(f64, &str, &str, &str, &str); 4] = [
-        (20.0, "0.9860", "0.3589", "0.3640", "0.3640"),
+        (20.0, "0.9859", "0.3589", "0.3640", "0.3640"),
         (22.5, "1.2960", "0.5368", "0.4142", "0.4142"),
         (25.0, "1.3852", "0.6460", "0.4663", "0.4663"),
         (30.0, "1.1526", "0.6655", "0.5774", "0.5774"),
@@ -335,6 +335,47 @@ fn pinion_x_over_y_in_the_mesh_bin_is_tan_psi_for_any_pressure_angle() {
 
 // --- (d) The gear's peak at its natural frequency ---------------------------
 
+/// docs/validation/paper.md (d): the linear natural frequencies of
+/// simulations 1 (supports 1e8 N/m) and 5 (5e7 N/m) in both forms of the
+/// mesh law, about the static state with the mean mesh stiffness at its
+/// loaded centre distance (`natural_frequencies`; tests/modes.rs checks them
+/// against free vibration).
+#[test]
+fn natural_frequencies_of_simulations_1_and_5_as_quoted() {
+    // (sim, form, the five elastic modes in rad/s, ascending)
+    const ROWS: [(usize, MeshLaw, [&str; 5]); 4] = [
+        (
+            1,
+            MeshLaw::Paper,
+            ["2218.42", "2314.49", "4892.70", "6061.75", "23222.62"],
+        ),
+        (
+            1,
+            MeshLaw::Exact,
+            ["2228.78", "2314.49", "4973.66", "6061.75", "22738.40"],
+        ),
+        (
+            5,
+            MeshLaw::Paper,
+            ["1569.17", "1635.82", "3480.09", "4284.31", "22985.36"],
+        ),
+        (
+            5,
+            MeshLaw::Exact,
+            ["1576.47", "1635.82", "3537.51", "4284.31", "22507.63"],
+        ),
+    ];
+    for (sim, law, quoted) in ROWS {
+        let m = GearPairModel::new(paper_system(sim, law)).expect("a valid model");
+        let w = natural_frequencies(&m).expect("the linear modes");
+        // The rigid-body rotation first, at 0.
+        assert!(w[0] < 1e-3 * w[1], "sim {sim} {law:?}: {w:?}");
+        for (k, q) in quoted.iter().enumerate() {
+            assert_rounds_to(&format!("sim {sim} {law:?} mode {}", k + 1), w[k + 1], q);
+        }
+    }
+}
+
 /// Gear y (channel 2) of simulation `sim` run `--fast` from `initial`.
 fn gear_y(sim: usize, initial: InitialCondition, skip: f64) -> CaseResult {
     run_case(sim, &fixed(FAST_DT, MeshLaw::Paper, initial, skip), false).expect("the case runs")
@@ -357,8 +398,8 @@ fn the_papers_gear_peak_lies_between_the_static_and_the_gravity_free_start() {
     // (sim, static start in the paper's bin, its bin; gravity-free start's
     // highest peak, its frequency; zero start in the paper's bin)
     const ROWS: [(usize, &str, &str, &str, &str, &str); 2] = [
-        (1, "0.008", "2261.9", "0.685", "2211.7", "10.07"),
-        (5, "0.010", "1608.5", "1.357", "1558.2", "24.13"),
+        (1, "0.007", "2261.9", "0.689", "2211.7", "10.07"),
+        (5, "0.007", "1608.5", "1.365", "1558.2", "24.13"),
     ];
     for (sim, at_rest, bin, free, free_f, zero) in ROWS {
         let paper = PAPER_TABLE_3[sim - 1][2];
@@ -551,28 +592,28 @@ fn paper_and_exact_forms_on_simulations_1_and_5_as_tabulated() {
     const TABLES: [[[[&str; 4]; 4]; 2]; 2] = [
         [
             [
-                ["-57.4103", "1.7900", "26389.4", "0.9860"],
-                ["-20.7991", "0.6515", "26389.4", "0.3589"],
+                ["-57.4103", "1.7901", "26389.4", "0.9860"],
+                ["-20.7991", "0.6516", "26389.4", "0.3589"],
                 ["55.3132", "0.2491", "26389.4", "0.1170"],
                 ["20.7988", "0.0907", "26389.4", "0.0426"],
             ],
             [
-                ["-57.4104", "1.6633", "26389.4", "1.0729"],
+                ["-57.4104", "1.6633", "26389.4", "1.0728"],
                 ["-20.7991", "0.6054", "26389.4", "0.3905"],
-                ["55.3132", "0.2314", "26389.4", "0.1274"],
+                ["55.3132", "0.2315", "26389.4", "0.1274"],
                 ["20.7988", "0.0842", "26389.4", "0.0464"],
             ],
         ],
         [
             [
-                ["-114.8194", "1.6735", "26389.4", "0.9709"],
-                ["-41.5988", "0.6091", "26389.4", "0.3534"],
-                ["110.6259", "0.2384", "26389.4", "0.1286"],
+                ["-114.8194", "1.6736", "26389.4", "0.9708"],
+                ["-41.5988", "0.6092", "26389.4", "0.3534"],
+                ["110.6259", "0.2385", "26389.4", "0.1286"],
                 ["41.5985", "0.0868", "26389.4", "0.0468"],
             ],
             [
-                ["-114.8195", "1.5591", "26389.4", "1.0540"],
-                ["-41.5988", "0.5675", "26389.4", "0.3836"],
+                ["-114.8195", "1.5593", "26389.4", "1.0539"],
+                ["-41.5988", "0.5676", "26389.4", "0.3836"],
                 ["110.6259", "0.2222", "26389.4", "0.1396"],
                 ["41.5985", "0.0809", "26389.4", "0.0508"],
             ],
