@@ -202,11 +202,8 @@ fn adaptive_tolerance_trades_steps_for_accuracy_as_tabulated() {
             rel < 1e-3,
             "{tolerance:e}: {largest} steps, tabulated {steps}"
         );
-        assert_rounds_to(
-            "times fewer",
-            reference_steps as f64 / largest as f64,
-            fewer,
-        );
+        // The ratio as tabulated, from the tabulated count (checked above).
+        assert_rounds_to("times fewer", reference_steps as f64 / steps as f64, fewer);
         assert_rounds_to("largest difference", peaks, difference);
         // The trade-off: a larger tolerance takes fewer steps and differs more.
         if let Some((s, d)) = last {
