@@ -148,10 +148,11 @@ pub fn write_table(path: impl AsRef<Path>, table: &Table<'_>) -> Result<()> {
         path: path.display().to_string(),
         reason,
     })?;
-    write_atomically(path, &bytes)
+    write_bytes(path, &bytes)
 }
 
-/// The bytes of the HDF5 file of `table`.
+/// The bytes of the HDF5 file of `table`, or why there are none (the
+/// reasons of [`write_table`]'s errors, without the path).
 pub fn encode(table: &Table<'_>) -> std::result::Result<Vec<u8>, String> {
     let rows = table.columns.first().map_or(0, |(_, c)| c.len());
     for (i, (name, column)) in table.columns.iter().enumerate() {
@@ -229,8 +230,10 @@ pub fn encode(table: &Table<'_>) -> std::result::Result<Vec<u8>, String> {
         .map_err(hdf5)
 }
 
-/// Writes `bytes` to `path` by way of a temporary file in the same folder.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+/// Writes `bytes` (a file's, such as [`encode`] returns) to `path`,
+/// replacing it, atomically: under a temporary name in the same folder, then
+/// renamed. Errors: [`Error::Io`].
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
     let name = path
         .file_name()

@@ -14,6 +14,7 @@ use pyo3::prelude::*;
 mod analysis;
 mod config;
 mod errors;
+mod h5;
 mod run;
 
 /// The compiled part of the `geardyn` package (use `import geardyn`).
@@ -23,6 +24,9 @@ mod _native {
 
     #[pymodule_export]
     use crate::config::Config;
+
+    #[pymodule_export]
+    use crate::h5::save_hdf5;
 
     #[pymodule_export]
     use crate::run::{panic_for_test, simulate, simulate_plain, stiffness};

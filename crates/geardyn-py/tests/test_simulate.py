@@ -100,15 +100,13 @@ def test_spectrum_of_a_sinusoid():
         geardyn.spectrum_of(x[:3], dt)
 
 
-def test_save_npz_and_the_hdf5_place(response, tmp_path):
+def test_save_npz(response, tmp_path):
     p = tmp_path / "r.npz"
     response.save(p)
     with np.load(p) as z:
         assert tuple(z.files) == geardyn.CHANNELS
         for name in geardyn.CHANNELS:
             np.testing.assert_array_equal(z[name], response[name])
-    with pytest.raises(ValueError, match="HDF5 support is not built"):
-        response.save(tmp_path / "r.h5")
     with pytest.raises(ValueError, match="allowed suffixes"):
         response.save(tmp_path / "r.mat")
 

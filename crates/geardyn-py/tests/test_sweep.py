@@ -145,8 +145,15 @@ def test_tables_save_and_to_pandas(one_thread, tmp_path):
     one_thread.save(tmp_path / "t.csv")
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert lines[0].split(",") == list(one_thread.columns) and len(lines) == 1 + len(SPEEDS)
-    with pytest.raises(ValueError, match="HDF5 support is not built"):
-        one_thread.save(tmp_path / "t.h5")
+    h5py = pytest.importorskip("h5py")
+    one_thread.save(tmp_path / "t.h5")
+    with h5py.File(tmp_path / "t.h5", "r") as f:
+        assert sorted(f.keys()) == sorted(one_thread.columns)
+        for k in one_thread.columns:
+            if k == "error":
+                assert [s.decode() for s in f[k][()]] == list(one_thread[k])
+            else:
+                np.testing.assert_array_equal(f[k][()], one_thread[k], err_msg=k)
     pd = pytest.importorskip("pandas")
     df = one_thread.to_pandas()
     assert isinstance(df, pd.DataFrame) and list(df.columns) == list(one_thread.columns)

@@ -100,3 +100,15 @@ def reproduce_paper(
 
 def panic_for_test(message: str) -> None:
     """Panics in the native code (raises geardyn.InternalError)."""
+
+def save_hdf5(
+    path: _Path,
+    columns: Sequence[Tuple[str, Union[np.ndarray, List[str]]]],
+    scale: Optional[str],
+    attributes: Sequence[Tuple[str, str]],
+) -> None:
+    """Writes an HDF5 file (atomically): one dataset per (name, values)
+    column (a float64 or int64 array, or a list of str) with a ``units``
+    attribute, ``scale`` the dimension scale of the others, ``attributes``
+    the root group's string attributes. OSError when the file cannot be
+    written; ValueError for a bad table."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any, Dict, Iterator, Mapping, NamedTuple, Optional, Tuple
 
 import numpy as np
@@ -93,6 +94,14 @@ def spectrum_of(
     """The amplitude spectrum of the samples ``x`` taken every ``dt_s`` seconds."""
     f, a, res = _native.amplitude_spectrum(np.ascontiguousarray(x, dtype=np.float64), dt_s, window, remove_mean)
     return Spectrum(f, a, res, channel=channel, window=window)
+
+
+def _json_default(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"{type(x).__name__} is not JSON serialisable")
 
 
 class Response(Mapping[str, np.ndarray]):
@@ -191,8 +200,28 @@ class Response(Mapping[str, np.ndarray]):
     def save(self, path: PathLike) -> None:
         """Writes the channels to ``path``: ``.npz`` (one float64 array per
         channel, named as in the CLI's ``response.npz``, by ``numpy.savez``)
-        or ``.h5`` (HDF5)."""
-        save_arrays(path, self._channels)
+        or ``.h5`` (HDF5, readable by h5py and MATLAB: one float64 dataset
+        per channel with a ``units`` attribute, ``t_s`` the dimension scale
+        of the others; root attributes ``config_toml``, the configuration's
+        TOML text, and ``run_json``, the run's summary as JSON in the form of
+        the CLI's ``run.json``)."""
+        attributes = {"run_json": json.dumps(self._run_info(), indent=2, default=_json_default)}
+        if self.config is not None:
+            attributes["config_toml"] = self.config.to_toml()
+        save_arrays(path, self._channels, scale="t_s", attributes=attributes)
+
+    def _run_info(self) -> Dict[str, Any]:
+        info: Dict[str, Any] = {
+            "config_file": None if self.config is None else self.config.path,
+            "derived": self.derived,
+            "natural_frequencies_rad_s": self.natural_frequencies_rad_s,
+            "channels": list(self._channels),
+            "rows": self.n_samples,
+            "status": "ok" if self.stats is not None else "failed",
+        }
+        if self.stats is not None:
+            info["stats"] = self.stats
+        return info
 
     def __repr__(self) -> str:
         return f"<geardyn.Response: {self.n_samples} samples of {len(self)} channels, every {self.sample_interval_s:g} s>"

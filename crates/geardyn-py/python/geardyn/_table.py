@@ -22,11 +22,40 @@ def _save_npz(path: PathLike, arrays: Mapping[str, np.ndarray]) -> None:
     savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
 
 
-def _save_hdf5(path: PathLike, arrays: Mapping[str, np.ndarray]) -> None:
-    raise ValueError("HDF5 support is not built")
+def _save_hdf5(
+    path: PathLike,
+    arrays: Mapping[str, np.ndarray],
+    scale: Optional[str] = None,
+    attributes: Optional[Mapping[str, str]] = None,
+) -> None:
+    """Writes ``arrays`` as an HDF5 file (by the package's pure-Rust writer):
+    one dataset per array with a ``units`` attribute (from the name's
+    suffix: ``x_p_m`` -> ``m``, ``k_mesh_n_per_m`` -> ``N/m``, ``1`` for a
+    number without one), the array ``scale`` as the dimension scale of the
+    others, and ``attributes`` as string attributes of the root group.
+    Float arrays are written as float64, integer and boolean ones as int64,
+    string ones as fixed-length strings."""
+    from . import _native
+
+    columns = []
+    for name, v in arrays.items():
+        a = np.asarray(v)
+        if a.ndim != 1:
+            raise ValueError(f"{name!r}: HDF5 columns are 1-D, this one has shape {a.shape}")
+        if a.dtype.kind == "f":
+            columns.append((name, np.ascontiguousarray(a, dtype=np.float64)))
+        elif a.dtype.kind in "iub":
+            columns.append((name, np.ascontiguousarray(a, dtype=np.int64)))
+        elif a.dtype.kind in "US":
+            columns.append((name, [x.decode() if isinstance(x, bytes) else str(x) for x in a.tolist()]))
+        else:
+            raise ValueError(f"{name!r}: cannot write arrays of dtype {a.dtype} to HDF5")
+    if scale is not None and scale not in arrays:
+        scale = None
+    _native.save_hdf5(os.fspath(path), columns, scale, list((attributes or {}).items()))
 
 
-#: Writers by file suffix; ``.h5`` and ``.hdf5`` have their place here.
+#: Writers by file suffix.
 _WRITERS = {
     ".npz": _save_npz,
     ".h5": _save_hdf5,
@@ -34,15 +63,26 @@ _WRITERS = {
 }
 
 
-def save_arrays(path: PathLike, arrays: Mapping[str, np.ndarray], extra: Iterable[str] = ()) -> None:
+def save_arrays(
+    path: PathLike,
+    arrays: Mapping[str, np.ndarray],
+    extra: Iterable[str] = (),
+    scale: Optional[str] = None,
+    attributes: Optional[Mapping[str, str]] = None,
+) -> None:
     """Writes named arrays to ``path`` in the format its suffix names
-    (``.npz``: one array per name, as ``numpy.savez`` writes; ``.h5``:
-    HDF5), or the suffixes in ``extra`` that the caller handles itself."""
-    writer = _WRITERS.get(_suffix(path))
-    if writer is None:
+    (``.npz``: one array per name, as ``numpy.savez`` writes; ``.h5`` or
+    ``.hdf5``: HDF5, with ``scale`` the dimension scale and ``attributes``
+    the root group's string attributes), or the suffixes in ``extra`` that
+    the caller handles itself."""
+    suffix = _suffix(path)
+    if suffix not in _WRITERS:
         allowed = ", ".join(sorted(set(_WRITERS) | set(extra)))
         raise ValueError(f"{os.fspath(path)}: unknown file type (allowed suffixes: {allowed})")
-    writer(path, arrays)
+    if suffix == ".npz":
+        _save_npz(path, arrays)
+    else:
+        _save_hdf5(path, arrays, scale, attributes)
 
 
 class Table(Dict[str, np.ndarray]):
@@ -75,7 +115,9 @@ class Table(Dict[str, np.ndarray]):
 
     def save(self, path: PathLike) -> None:
         """Writes the table: ``.npz`` (one array per column), ``.csv`` (a
-        header line and one line per row), or ``.h5``."""
+        header line and one line per row), or ``.h5`` (HDF5: one dataset per
+        column with a ``units`` attribute, the ``case`` column the dimension
+        scale of the others)."""
         if _suffix(path) == ".csv":
             cols = list(self.items())
             with open(path, "w", encoding="utf-8") as f:
@@ -83,7 +125,7 @@ class Table(Dict[str, np.ndarray]):
                 for i in range(self.n_rows):
                     f.write(",".join(_csv_cell(v[i]) for _, v in cols) + "\n")
             return
-        save_arrays(path, {k: v for k, v in self.items()}, extra=[".csv"])
+        save_arrays(path, {k: v for k, v in self.items()}, extra=[".csv"], scale="case")
 
     def __repr__(self) -> str:
         return f"<geardyn.Table {self.n_rows} rows: {', '.join(self.columns)}>"
