@@ -69,7 +69,7 @@ def test_config_and_run_attributes(response, tmp_path):
         text = f.attrs["config_toml"].decode()
         run = json.loads(f.attrs["run_json"].decode())
     assert tomllib.loads(text) == tomllib.loads(response.config.to_toml())
-    assert geardyn.Config.from_toml(text) == response.config
+    assert geardyn.Config.from_toml(text).to_dict() == response.config.to_dict()
     assert tomllib.loads(text)["unbalance"]["pinion"]["moment_kg_m"] == 1e-4
     assert run["status"] == "ok" and run["rows"] == response.n_samples
     assert run["stats"]["steps"] == response.stats["steps"] == 100_000
