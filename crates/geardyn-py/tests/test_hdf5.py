@@ -12,7 +12,6 @@ import pytest
 import geardyn
 
 h5py = pytest.importorskip("h5py")
-tomllib = pytest.importorskip("tomllib")
 
 UNITS = {
     "t_s": "s",
@@ -64,6 +63,7 @@ def test_units_and_the_time_scale(response, tmp_path):
 
 
 def test_config_and_run_attributes(response, tmp_path):
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 or later
     response.save(tmp_path / "r.h5")
     with h5py.File(tmp_path / "r.h5", "r") as f:
         text = f.attrs["config_toml"].decode()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, Iterable, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
@@ -37,7 +37,7 @@ def _save_hdf5(
     string ones as fixed-length strings."""
     from . import _native
 
-    columns = []
+    columns: List[Tuple[str, Any]] = []
     for name, v in arrays.items():
         a = np.asarray(v)
         if a.ndim != 1:
