@@ -233,6 +233,18 @@ impl Config {
                         "a list of finite amplitudes (um)",
                     ));
                 }
+                if !c.phases_deg.is_empty() && c.phases_deg.len() != c.amplitudes_um.len() {
+                    return Err(Error::invalid(
+                        "ste.phases_deg",
+                        format!("{:?}", c.phases_deg),
+                        format!(
+                            "{} phases for {} amplitudes",
+                            c.phases_deg.len(),
+                            c.amplitudes_um.len()
+                        ),
+                        "one phase per amplitude, or none (all zero)",
+                    ));
+                }
                 StaticTransmissionError::Harmonic {
                     mesh_frequency,
                     amplitudes: c.amplitudes_um.iter().map(|a| a * 1e-6).collect(),

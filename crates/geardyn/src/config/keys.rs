@@ -251,6 +251,10 @@ fn toml_key(config: &Config, field: &str) -> (String, Option<&'static str>) {
         ("mesh.half_backlash", "mesh.half_backlash_um", Some("m")),
         ("ste.rms_um", "ste.rms_um", Some("m")),
         ("ste.band", "ste.band_rad_s", None),
+        ("ste.phases", "ste.phases_deg", Some("rad")),
+        ("ste.amplitudes", "ste.amplitudes_um", Some("m")),
+        ("ste.times", "ste.file", Some("s")),
+        ("ste.values", "ste.file", Some("m")),
         ("initial", "integrator.initial_u", None),
     ];
     const SUFFIXES: &[(&str, &str, Option<&str>)] = &[
@@ -265,6 +269,11 @@ fn toml_key(config: &Config, field: &str) -> (String, Option<&'static str>) {
         (".cy", ".cy_n_s_per_m", None),
         (".moment", ".moment_kg_m", None),
     ];
+    // A list's element `name[i]`: the key of the list, with the index.
+    if let Some((name, index)) = field.strip_suffix(']').and_then(|f| f.split_once('[')) {
+        let (key, unit) = toml_key(config, name);
+        return (format!("{key}[{index}]"), unit);
+    }
     if let Some((_, key, unit)) = FIXED.iter().find(|(lib, _, _)| *lib == field) {
         return (key.to_string(), *unit);
     }

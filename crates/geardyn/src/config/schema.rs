@@ -20,8 +20,33 @@ pub struct OperatingConfig {
     /// Load torque on the gear (N m); default T_p r_bg / r_bp.
     pub load_torque_n_m: Option<f64>,
     /// Gravity vector (m/s^2); default (0, -9.81).
-    #[serde(default = "default_gravity")]
+    #[serde(default = "default_gravity", deserialize_with = "exact::array")]
     pub gravity_m_s2: [f64; 2],
+}
+
+/// Fixed-length arrays that refuse a list of another length (serde's own
+/// fixed arrays in TOML drop the values past the length).
+mod exact {
+    use serde::de::{Deserializer, Error};
+    use serde::Deserialize;
+
+    fn fixed<E: Error, const N: usize>(v: Vec<f64>) -> Result<[f64; N], E> {
+        let n = v.len();
+        v.try_into()
+            .map_err(|_| E::invalid_length(n, &format!("exactly {N} numbers").as_str()))
+    }
+
+    /// `[f64; N]` from a list of exactly N numbers.
+    pub fn array<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+        fixed(Vec::<f64>::deserialize(d)?)
+    }
+
+    /// `Option<[f64; N]>` from a list of exactly N numbers.
+    pub fn option<'de, D: Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<Option<[f64; N]>, D::Error> {
+        Option::<Vec<f64>>::deserialize(d)?.map(fixed).transpose()
+    }
 }
 
 fn default_gravity() -> [f64; 2] {
@@ -119,12 +144,13 @@ pub struct SteConfig {
     /// Harmonic amplitudes (um) of mesh harmonics 1, 2, ...
     #[serde(default)]
     pub amplitudes_um: Vec<f64>,
-    /// Harmonic phases (deg).
+    /// Harmonic phases (deg): one per amplitude, or none (all zero).
     #[serde(default)]
     pub phases_deg: Vec<f64>,
     /// Random: RMS (um).
     pub rms_um: Option<f64>,
     /// Random: frequency band (rad/s).
+    #[serde(default, deserialize_with = "exact::option")]
     pub band_rad_s: Option<[f64; 2]>,
     /// Random: number of sinusoids.
     pub components: Option<usize>,
@@ -187,8 +213,10 @@ pub struct IntegratorConfig {
     #[serde(default)]
     pub initial: InitialKind,
     /// Initial displacements (m, rad) for `given`.
+    #[serde(default, deserialize_with = "exact::option")]
     pub initial_u: Option<[f64; 6]>,
     /// Initial velocity perturbations (m/s, rad/s) for `given`.
+    #[serde(default, deserialize_with = "exact::option")]
     pub initial_v: Option<[f64; 6]>,
     /// Fixed steps: `specialised` (default, the fast kernel) or `reference`
     /// (the general residual and tangent, for cross-checks).
