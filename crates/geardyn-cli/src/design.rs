@@ -3,6 +3,7 @@
 //! and the fingerprint that identifies a design across runs.
 
 use anyhow::{Context, Result};
+use geardyn::analysis::paper::SpectralRun;
 use geardyn::analysis::spectrum::Window;
 use geardyn::config::{self, Config};
 use serde::{Deserialize, Serialize};
@@ -68,6 +69,73 @@ impl AnalysisConfig {
     }
 }
 
+/// Keys of the base config that a spectral run does not read: its duration
+/// and records come from `[analysis]`, its scheme is Newmark's with the
+/// default Newton tolerance and kernel.
+const IGNORED_KEYS: &[&str] = &[
+    "integrator.duration_s",
+    "integrator.output_interval_s",
+    "integrator.method",
+    "integrator.rho_inf",
+    "integrator.newton_tolerance_m",
+    "integrator.kernel",
+];
+
+/// Refuses a key (of `[overrides]` or of a factor, `what`) that the cases'
+/// spectral runs would ignore.
+pub fn check_key(path: &Path, what: &str, key: &str) -> geardyn::Result<()> {
+    if IGNORED_KEYS.contains(&key) {
+        return Err(invalid(
+            path,
+            what,
+            key,
+            "the cases' spectral runs do not read this key: their duration is \
+             analysis.skip_s + analysis.window_s, their records every \
+             analysis.sample_interval_s, their scheme Newmark's",
+            "a key the runs read (e.g. integrator.dt_s, integrator.adaptive_tolerance_m, \
+             operating.*, supports.*), or the [analysis] settings",
+        ));
+    }
+    Ok(())
+}
+
+/// The spectral run of a case with `settings` and `initial`: `[analysis]`
+/// of the design file `path`, checked (an error names the `analysis.` key).
+pub fn spectral_run(
+    path: &Path,
+    analysis: &AnalysisConfig,
+    settings: &geardyn::integrate::Settings,
+    initial: geardyn::integrate::InitialCondition,
+) -> geardyn::Result<SpectralRun> {
+    let run = SpectralRun {
+        dt: settings.dt,
+        window_length: analysis.window_s,
+        skip: analysis.skip_s,
+        sample_interval: analysis.sample_interval_s,
+        window: analysis.window(path)?,
+        initial,
+        adaptive: settings.adaptive,
+    };
+    run.duration().map_err(|e| match e {
+        geardyn::Error::InvalidInput {
+            field,
+            value,
+            reason,
+            allowed,
+        } => geardyn::Error::in_file(
+            path,
+            geardyn::Error::InvalidInput {
+                field: format!("analysis.{field}"),
+                value,
+                reason,
+                allowed,
+            },
+        ),
+        e => e,
+    })?;
+    Ok(run)
+}
+
 /// Reads a design file (of any schema `T`): its text and its content.
 pub fn read<T: serde::de::DeserializeOwned>(path: &Path) -> geardyn::Result<(String, T)> {
     let text = config::read_text(path)?;
@@ -86,6 +154,7 @@ pub fn load_base(
     let base_text = config::read_text(&base_path)?;
     let mut config = Config::from_toml_str_at(&base_text, &base_path)?;
     for (k, v) in overrides {
+        check_key(path, &format!("overrides.\"{k}\""), k)?;
         config
             .set_key(k, *v)
             .with_context(|| format!("{}: [overrides]", path.display()))?;

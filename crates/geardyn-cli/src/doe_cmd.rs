@@ -91,6 +91,11 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             .into());
         }
     }
+    for (i, f) in doe.factors.iter().enumerate() {
+        for k in &f.keys {
+            design::check_key(path, &format!("factors[{i}].keys"), k)?;
+        }
+    }
     let (_, base_text, base) = design::load_base(path, &doe.base, &doe.overrides)?;
     let factors: Vec<Factor> = doe
         .factors
@@ -101,9 +106,9 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         })
         .collect();
     let cases = full_factorial(&factors);
-    let window = doe.analysis.window(path)?;
     // Build and check every case before running any.
     let mut sims = Vec::new();
+    let mut runs: Vec<SpectralRun> = Vec::new();
     for c in &cases {
         let mut config = base.clone();
         for (f, &l) in doe.factors.iter().zip(&c.levels) {
@@ -116,7 +121,10 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         let sim = config
             .simulation()
             .with_context(|| format!("case {}", c.index))?;
+        let run = design::spectral_run(path, &doe.analysis, &sim.settings, sim.initial)
+            .with_context(|| format!("case {}", c.index))?;
         sims.push(sim);
+        runs.push(run);
     }
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
@@ -157,18 +165,6 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
     if let Some(b) = &bar {
         b.set_position(n_reused as u64);
     }
-    let runs: Vec<SpectralRun> = sims
-        .iter()
-        .map(|sim| SpectralRun {
-            dt: sim.settings.dt,
-            window_length: doe.analysis.window_s,
-            skip: doe.analysis.skip_s,
-            sample_interval: doe.analysis.sample_interval_s,
-            window,
-            initial: sim.initial,
-            adaptive: sim.settings.adaptive,
-        })
-        .collect();
     // The cases still to run, in groups of up to four consecutive cases with
     // the same run settings, as many groups as threads: a group runs as one
     // batch, whose results equal single runs bit for bit.

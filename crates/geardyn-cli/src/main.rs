@@ -56,9 +56,9 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -78,9 +78,9 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// Reuse the cases an earlier, interrupted run of the same sweep finished.
         #[arg(long)]
         resume: bool,
@@ -97,12 +97,12 @@ enum Command {
         /// Print one JSON object (keys ns_per_step_paper_form, ns_per_step_exact_form, ...).
         #[arg(long)]
         json: bool,
-        /// Steps per measurement.
-        #[arg(long, default_value_t = 200_000)]
+        /// Steps per measurement (1 to 1e9).
+        #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
         steps: u64,
-        /// Repeats (the median is reported).
-        #[arg(long, default_value_t = 5)]
-        repeats: usize,
+        /// Repeats (the median is reported; 1 to 1000).
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(1..=1000))]
+        repeats: u16,
         /// Also run the paper's reproduction at its fixed dt = 1e-9 s, once on 1
         /// and once on 2 threads (wall time, steps, peak memory of each run;
         /// about 40 s on the 2-core machine of docs/benchmarks.md).
@@ -120,19 +120,23 @@ enum Command {
         law: Law,
         /// Fixed integration step (s), e.g. the paper's 1e-9; default: adaptive steps
         /// with event location (docs/validation/paper.md: the same table as dt = 1e-9).
-        #[arg(long)]
+        /// 1e-12 to 1e-5 s, a whole fraction of the 1e-5 s sample interval.
+        #[arg(long, allow_hyphen_values = true, value_parser = in_range(1e-12, 1e-5, "s"))]
         dt: Option<f64>,
         /// Fixed step 1e-7 s.
         #[arg(long)]
         fast: bool,
-        /// Local error tolerance of the adaptive steps (m).
-        #[arg(long, default_value_t = reproduce_cmd::DEFAULT_TOLERANCE)]
+        /// Local error tolerance of the adaptive steps (m), 1e-15 to 1e-6.
+        #[arg(long, default_value_t = reproduce_cmd::DEFAULT_TOLERANCE,
+              allow_hyphen_values = true, value_parser = in_range(1e-15, 1e-6, "m"))]
         tolerance_m: f64,
-        /// DFT window length (s): 0.125 gives the paper's 8 Hz bins.
-        #[arg(long, default_value_t = 0.125)]
+        /// DFT window length (s): 0.125 gives the paper's 8 Hz bins; 1e-3 to 10.
+        #[arg(long, default_value_t = 0.125, allow_hyphen_values = true,
+              value_parser = in_range(1e-3, 10.0, "s"))]
         window_s: f64,
-        /// Start-up time to skip before the window (s).
-        #[arg(long, default_value_t = 0.0)]
+        /// Start-up time to skip before the window (s), 0 to 10.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true,
+              value_parser = in_range(0.0, 10.0, "s"))]
         skip_s: f64,
         /// Window function.
         #[arg(long, value_enum, default_value_t = WindowArg::Rectangular)]
@@ -140,9 +144,9 @@ enum Command {
         /// Initial condition: static equilibrium under the mean load, or all zero.
         #[arg(long, value_enum, default_value_t = Initial::Static)]
         initial: Initial,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// Write table3.csv, table3_paper_bins.csv, table3.md, figure2.png/.svg, reproduce.json here.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -267,6 +271,24 @@ enum WindowArg {
     FlatTop,
 }
 
+/// A value parser of a finite number from `lo` to `hi` (in `unit`): the
+/// message of a bad value names the range, and clap names the flag.
+fn in_range(lo: f64, hi: f64, unit: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |text: &str| {
+        let x: f64 = text
+            .trim()
+            .parse()
+            .map_err(|_| format!("not a number; allowed: {lo:e} to {hi:e} {unit}"))?;
+        if x.is_finite() && (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(format!(
+                "out of range; allowed: finite values from {lo:e} to {hi:e} {unit}"
+            ))
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -329,7 +351,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             steps,
             repeats,
             paper_dt,
-        } => bench_cmd::run(json, steps, repeats, paper_dt),
+        } => bench_cmd::run(json, steps, repeats.into(), paper_dt),
         Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, slurm }), .. } => {
             sweep_cmd::plan(&config, &out, chunk, &slurm.options())
         }
@@ -338,7 +360,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             sweep_cmd::collect(&dir, resubmit.then(|| slurm.options()).as_ref())
         }
         Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet } => {
-            sweep_cmd::run_local(&c, &o, threads, resume, quiet)
+            sweep_cmd::run_local(&c, &o, threads.into(), resume, quiet)
         }
         Command::Sweep { action: None, .. } => Cli::command()
             .error(
@@ -352,7 +374,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             threads,
             quiet,
             resume,
-        } => doe_cmd::run(&config, &out, threads, quiet, resume),
+        } => doe_cmd::run(&config, &out, threads.into(), quiet, resume),
         Command::Reproduce {
             target: Target::Paper,
             law,
@@ -388,7 +410,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 Initial::Static => geardyn::integrate::InitialCondition::StaticEquilibrium,
                 Initial::Zero => geardyn::integrate::InitialCondition::Zero,
             },
-            threads,
+            threads: threads.into(),
             out,
             json,
             quiet,

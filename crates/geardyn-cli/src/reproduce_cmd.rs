@@ -201,6 +201,26 @@ pub fn run(a: &Args) -> Result<()> {
             ..SpectralRun::default()
         },
     };
+    // The settings, checked before any work, named by their flags.
+    opts.run.duration().map_err(|e| match e {
+        geardyn::Error::InvalidInput {
+            field,
+            value,
+            reason,
+            allowed,
+        } => geardyn::Error::InvalidInput {
+            field: match field.as_str() {
+                "sample_interval_s" => "--dt (with the 1e-5 s sample interval)".into(),
+                "window_s" => "--window-s".into(),
+                "skip_s" => "--skip-s".into(),
+                _ => field,
+            },
+            value,
+            reason,
+            allowed,
+        },
+        e => e,
+    })?;
     let bar = (!a.quiet).then(|| {
         let b = indicatif::ProgressBar::new(8);
         b.set_style(

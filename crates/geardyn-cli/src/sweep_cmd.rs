@@ -172,6 +172,11 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     if chunk == 0 {
         return Err(geardyn::Error::invalid("--chunk", 0, "no case per task", ">= 1").into());
     }
+    for (i, p) in sw.parameters.iter().enumerate() {
+        for k in &p.keys {
+            design::check_key(path, &format!("parameters[{i}].keys"), k)?;
+        }
+    }
     let (base_path, base_text, base) = design::load_base(path, &sw.base, &sw.overrides)?;
     sw.analysis.window(path)?;
     let values: Vec<Vec<f64>> = sw
@@ -234,7 +239,15 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     let base_toml = base.to_toml()?;
     // Check every case before anything runs.
     for (i, c) in cases.iter().enumerate() {
-        case_config(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+        let config =
+            case_config(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+        // The run settings (cheap; the model is built when the case runs).
+        let settings = config.settings().with_context(|| format!("case {i}"))?;
+        let initial = config
+            .initial_condition()
+            .with_context(|| format!("case {i}"))?;
+        design::spectral_run(path, &sw.analysis, &settings, initial)
+            .with_context(|| format!("case {i}"))?;
     }
     Ok(Plan {
         design: design::fingerprint(&[&text, &base_text, &chunk.to_string()]),

@@ -102,3 +102,99 @@ fn arrays_of_the_wrong_length_are_refused() {
         refused(&o, &out, &[key]);
     }
 }
+
+/// A design or sweep file `text` (its base is `sim.toml`, the quick
+/// simulation) in a fresh folder: (the folder, the file).
+fn design(name: &str, text: &str) -> (PathBuf, PathBuf) {
+    let dir = tmp(name);
+    quick_sim(&dir, |t| t);
+    let p = dir.join("design.toml");
+    std::fs::write(&p, text).unwrap();
+    (dir, p)
+}
+
+const FACTOR: &str =
+    "[[factors]]\nname = \"u\"\nkeys = [\"unbalance.pinion.moment_kg_m\"]\nlevels = [0.0]\n";
+const PARAMETER: &str =
+    "[[parameters]]\nname = \"u\"\nkeys = [\"unbalance.pinion.moment_kg_m\"]\nvalues = [0.0]\n";
+
+#[test]
+fn reproduce_flags_are_checked_before_any_work() {
+    for (flag, value) in [
+        ("--tolerance-m", "nan"),
+        ("--tolerance-m", "0"),
+        ("--tolerance-m", "-1"),
+        ("--dt", "0"),
+        ("--dt", "-1"),
+        ("--dt", "inf"),
+        ("--window-s", "1e9"),
+        ("--window-s", "-0.1"),
+        ("--skip-s", "nan"),
+        ("--threads", "5000"),
+    ] {
+        let o = geardyn(&["reproduce", "paper", flag, value, "--quiet"]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+        assert!(!err.contains("tip: to pass"), "{flag} {value}: {err}");
+    }
+    // A step that is no whole fraction of the sample interval: the flag, before any run.
+    let o = geardyn(&["reproduce", "paper", "--dt", "3e-7", "--quiet"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--dt"), "{err}");
+}
+
+#[test]
+fn doe_and_sweep_analysis_settings_are_checked_before_any_case() {
+    for (what, analysis, key) in [
+        ("window", "window_s = -0.1", "analysis.window_s"),
+        ("skip", "skip_s = nan", "analysis.skip_s"),
+        (
+            "interval",
+            "sample_interval_s = 2.5e-6",
+            "analysis.sample_interval_s",
+        ),
+    ] {
+        let text = format!("base = \"sim.toml\"\n{FACTOR}[analysis]\n{analysis}\n");
+        let (dir, p) = design(&format!("doe_analysis_{what}"), &text);
+        let out = dir.join("out");
+        let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet"]);
+        refused(&o, &out, &[key, "design.toml"]);
+        assert!(!out.join("cases.csv").exists());
+        let text = format!("base = \"sim.toml\"\n{PARAMETER}[analysis]\n{analysis}\n");
+        let (dir, p) = design(&format!("sweep_analysis_{what}"), &text);
+        let out = dir.join("out");
+        let o = geardyn(&["sweep", s(&p), "--out", s(&out), "--quiet"]);
+        refused(&o, &out, &[key, "design.toml"]);
+        assert!(!out.join("plan.json").exists());
+    }
+}
+
+#[test]
+fn an_override_the_runs_would_ignore_is_refused() {
+    let text =
+        format!("base = \"sim.toml\"\n[overrides]\n\"integrator.duration_s\" = 0.5\n{FACTOR}");
+    let (dir, p) = design("doe_override_ignored", &text);
+    let out = dir.join("out");
+    let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &["integrator.duration_s", "analysis.window_s"]);
+    let text = FACTOR.replace(
+        "unbalance.pinion.moment_kg_m",
+        "integrator.newton_tolerance_m",
+    );
+    let (dir, p) = design(
+        "doe_factor_ignored",
+        &format!("base = \"sim.toml\"\n{text}"),
+    );
+    let out = dir.join("out");
+    let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &["integrator.newton_tolerance_m"]);
+    let text = format!(
+        "base = \"sim.toml\"\n[overrides]\n\"integrator.output_interval_s\" = 1e-5\n{PARAMETER}"
+    );
+    let (dir, p) = design("sweep_override_ignored", &text);
+    let out = dir.join("out");
+    let o = geardyn(&["sweep", s(&p), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &["integrator.output_interval_s"]);
+}
