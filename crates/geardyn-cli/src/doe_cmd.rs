@@ -126,6 +126,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         sims.push(sim);
         runs.push(run);
     }
+    let _lock = crate::output::OutputLock::take(out)?;
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
     let fingerprint = design::fingerprint(&[&text, &base_text]);
@@ -323,12 +324,16 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         write_atomic(&out.join("effects.md"), md.as_bytes())?;
     }
     println!(
-        "{} cases ({n_reused} reused from an earlier run, {} computed), {} failed; wrote {}/cases.csv, responses.csv, effects.md, cases/",
+        "{} cases ({n_reused} reused from an earlier run, {} computed), {} failed; wrote {}/cases.csv, responses.csv, {}cases/",
         cases.len(),
         cases.len() - n_reused,
         failed.len(),
-        out.display()
+        out.display(),
+        if failed.is_empty() { "effects.md, " } else { "" }
     );
+    if !failed.is_empty() {
+        eprintln!("no effects.md: the effects need every case");
+    }
     if !md.is_empty() {
         println!("{md}");
     }

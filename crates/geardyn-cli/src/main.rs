@@ -1,6 +1,7 @@
 //! `geardyn`: the command-line interface of the geardyn gear-dynamics library.
 //!
-//! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
+//! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed,
+//! 130 a run stopped by SIGINT or SIGTERM.
 
 use geardyn_cli::{bench_cmd, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd, sweep_cmd};
 
@@ -308,6 +309,7 @@ fn main() -> ExitCode {
         }
         eprintln!("error: internal error in geardyn (please report it with the input that caused it): {info}");
     }));
+    geardyn_cli::output::catch_signals();
     let outcome = std::panic::catch_unwind(move || dispatch(cli.command));
     let result = match outcome {
         Ok(r) => r,
@@ -326,6 +328,11 @@ fn main() -> ExitCode {
 /// for a run that failed or anything else.
 fn exit_code(e: &anyhow::Error) -> u8 {
     use geardyn::Error;
+    if e.downcast_ref::<geardyn_cli::output::Interrupted>()
+        .is_some()
+    {
+        return 130;
+    }
     match e.chain().find_map(|c| c.downcast_ref::<Error>()) {
         Some(
             Error::InvalidInput { .. }

@@ -7,14 +7,152 @@ use geardyn::integrate::{Record, RecordSink};
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set by the first SIGINT or SIGTERM while a run stops gracefully.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// Whether the running command stops gracefully on a signal (finishes its
+/// files); otherwise a signal ends the process at once with status 130.
+static GRACEFUL: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT and SIGTERM handler: with [`stop_gracefully`] the
+/// first signal asks the run to stop ([`interrupted`]), any other ends the
+/// process with status 130 (files written atomically stay complete).
+pub fn catch_signals() {
+    let _ = ctrlc::set_handler(|| {
+        if !GRACEFUL.load(Ordering::SeqCst) || INTERRUPTED.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    });
+}
+
+/// Makes the first signal stop the run gracefully instead of ending the process.
+pub fn stop_gracefully() {
+    GRACEFUL.store(true, Ordering::SeqCst);
+}
+
+/// Whether a signal asked the run to stop.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// A run stopped by SIGINT or SIGTERM (exit status 130).
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// A name for a temporary file of this process beside `path`: hidden, with
+/// the process id, so that no two runs share one.
+fn temporary(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
+}
 
 /// Writes a file through a temporary file and a rename, so that a killed run leaves no half file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let tmp = temporary(path);
+    if let Err(e) = std::fs::write(&tmp, bytes) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write {}", path.display()));
+    }
     std::fs::rename(&tmp, path)
         .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
     Ok(())
+}
+
+/// The lock of an output folder, held while a run writes into it: a second
+/// run into the same folder fails at once, naming the folder and the
+/// holder's process id. Dropping it releases the folder.
+#[derive(Debug)]
+pub struct OutputLock {
+    path: PathBuf,
+}
+
+/// The name of the lock file in an output folder.
+pub const LOCK_FILE: &str = ".geardyn.lock";
+
+fn out_error(dir: &Path, reason: impl Into<String>) -> geardyn::Error {
+    geardyn::Error::invalid(
+        "--out",
+        dir.display(),
+        reason,
+        "a folder (new, or one no other run is writing into) that can be written",
+    )
+}
+
+impl OutputLock {
+    /// Creates the folder `dir` if needed and takes its lock.
+    pub fn take(dir: &Path) -> Result<OutputLock> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(out_error(dir, "is not a folder").into());
+        }
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+        let path = dir.join(LOCK_FILE);
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    writeln!(f, "{}", std::process::id())
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                    return Ok(OutputLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    let pid = holder.trim().parse::<u32>().ok();
+                    let alive = match pid {
+                        Some(p) => {
+                            !Path::new("/proc/self").exists()
+                                || Path::new(&format!("/proc/{p}")).exists()
+                        }
+                        None => true,
+                    };
+                    if alive {
+                        return Err(out_error(
+                            dir,
+                            format!(
+                                "another geardyn run (PID {}) is writing into this folder \
+                                 (its lock: {})",
+                                pid.map(|p| p.to_string())
+                                    .unwrap_or_else(|| "unknown".into()),
+                                path.display()
+                            ),
+                        )
+                        .into());
+                    }
+                    // The holder is gone: a stale lock.
+                    let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => {
+                    return Err(out_error(
+                        dir,
+                        format!("cannot write in the folder ({e}): {}", path.display()),
+                    )
+                    .into())
+                }
+            }
+        }
+        Err(out_error(dir, "its lock cannot be taken").into())
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
 }
 
 /// One sample of the mesh stiffness curve: a row of `mesh_stiffness.csv` and a point of its plot.
@@ -69,14 +207,23 @@ impl FileSink {
     pub fn create(dir: &Path, progress: Option<indicatif::ProgressBar>) -> Result<Self> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
-        let tmp = dir.join(".partial");
-        std::fs::create_dir_all(&tmp)?;
-        let mut csv = BufWriter::new(File::create(tmp.join("response.csv"))?);
-        writeln!(csv, "{}", channel_names().join(","))?;
+        let tmp = Self::tmp_dir(dir);
+        std::fs::create_dir_all(&tmp)
+            .with_context(|| format!("cannot create {}", tmp.display()))?;
+        let open = |name: &str| -> Result<BufWriter<File>> {
+            let p = tmp.join(name);
+            Ok(BufWriter::new(File::create(&p).with_context(|| {
+                format!("cannot create {}", p.display())
+            })?))
+        };
+        let mut csv = open("response.csv")?;
+        writeln!(csv, "{}", channel_names().join(","))
+            .with_context(|| format!("cannot write {}", tmp.display()))?;
         let mut npy = Vec::new();
         for name in channel_names() {
-            let mut f = BufWriter::new(File::create(tmp.join(format!("{name}.npy")))?);
-            f.write_all(&npy_header(0))?;
+            let mut f = open(&format!("{name}.npy"))?;
+            f.write_all(&npy_header(0))
+                .with_context(|| format!("cannot write {}", tmp.display()))?;
             npy.push(f);
         }
         Ok(FileSink {
@@ -87,6 +234,11 @@ impl FileSink {
             tensile: 0,
             progress,
         })
+    }
+
+    /// The temporary folder of this process's files in `dir`.
+    fn tmp_dir(dir: &Path) -> PathBuf {
+        dir.join(format!(".partial-{}", std::process::id()))
     }
 
     fn write(&mut self, r: &Record) -> std::io::Result<()> {
@@ -120,9 +272,13 @@ impl FileSink {
     /// Completes the files: patches the NPY headers, zips them into response.npz and
     /// renames everything into place. Returns the number of rows.
     pub fn finish(mut self) -> Result<u64> {
-        let tmp = self.dir.join(".partial");
+        let tmp = Self::tmp_dir(&self.dir);
+        let at = |what: &str| format!("cannot write {what} in {}", tmp.display());
+        self.finish_in(&tmp).with_context(|| at("the result files"))
+    }
+
+    fn finish_in(&mut self, tmp: &Path) -> Result<u64> {
         self.csv.flush()?;
-        drop(self.csv);
         let names = channel_names();
         for f in self.npy.drain(..) {
             let mut file = f.into_inner().map_err(|e| e.into_error())?;
@@ -146,14 +302,20 @@ impl FileSink {
         }
         std::fs::rename(&npz_tmp, self.dir.join("response.npz"))?;
         std::fs::rename(tmp.join("response.csv"), self.dir.join("response.csv"))?;
-        std::fs::remove_dir_all(&tmp)?;
+        std::fs::remove_dir_all(tmp)?;
         Ok(self.rows)
     }
 }
 
 impl RecordSink for FileSink {
     fn record(&mut self, r: &Record) -> geardyn::Result<()> {
-        self.write(r).map_err(|e| geardyn::Error::io(&self.dir, &e))
+        if interrupted() {
+            return Err(geardyn::Error::Sink {
+                reason: "interrupted by a signal (SIGINT or SIGTERM)".into(),
+            });
+        }
+        self.write(r)
+            .map_err(|e| geardyn::Error::io(Self::tmp_dir(&self.dir), &e))
     }
 
     fn progress(&mut self, done: u64, total: u64) {
@@ -166,7 +328,7 @@ impl RecordSink for FileSink {
 
 /// Writes named float64 columns as an NPZ archive (one `.npy` per column), atomically.
 pub fn write_npz(path: &Path, columns: &[(String, Vec<f64>)]) -> Result<()> {
-    let tmp = path.with_extension("partial");
+    let tmp = temporary(path);
     {
         let out = File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
         let mut zip = zip::ZipWriter::new(out);
@@ -180,8 +342,9 @@ pub fn write_npz(path: &Path, columns: &[(String, Vec<f64>)]) -> Result<()> {
                 zip.write_all(&x.to_le_bytes())?;
             }
         }
-        zip.finish()?;
+        zip.finish()
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    std::fs::rename(&tmp, path)?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

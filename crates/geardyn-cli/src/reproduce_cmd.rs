@@ -238,8 +238,14 @@ pub fn run(a: &Args) -> Result<()> {
         b
     });
     let saved = Mutex::new(());
+    let _lock = a
+        .out
+        .as_deref()
+        .map(crate::output::OutputLock::take)
+        .transpose()?;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir.join("cases"))?;
+        std::fs::create_dir_all(dir.join("cases"))
+            .with_context(|| format!("cannot create {}", dir.join("cases").display()))?;
     }
     let clock = std::time::Instant::now();
     let results = reproduce(&opts, a.threads, &[4], |sim, r| {

@@ -1,7 +1,9 @@
 //! `geardyn simulate`: one time integration with streamed result files.
 
-use crate::output::{channel_names, write_atomic, FileSink};
-use anyhow::Result;
+use crate::output::{
+    channel_names, interrupted, stop_gracefully, write_atomic, FileSink, Interrupted, OutputLock,
+};
+use anyhow::{Context, Result};
 use geardyn::analysis::modes::natural_modes;
 use geardyn::config::Config;
 use geardyn::integrate::{simulate, static_equilibrium, InitialCondition};
@@ -35,6 +37,25 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
         );
         Some(b)
     };
+    let _lock = OutputLock::take(out)?;
+    // Nothing of an earlier run in the folder may look like this run's.
+    for name in ["response.csv", "response.npz"] {
+        let p = out.join(name);
+        if p.exists() {
+            std::fs::remove_file(&p)
+                .with_context(|| format!("cannot remove the earlier {}", p.display()))?;
+        }
+    }
+    write_atomic(
+        &out.join("run.json"),
+        serde_json::to_string_pretty(&json!({
+            "config_file": path.display().to_string(),
+            "status": "running",
+            "pid": std::process::id(),
+        }))?
+        .as_bytes(),
+    )?;
+    stop_gracefully();
     let mut sink = FileSink::create(out, bar.clone())?;
     let result = simulate(model, s, &sim.initial, &mut sink);
     if let Some(b) = &bar {
@@ -83,9 +104,13 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
                 "ns_per_step": st.wall_time_s / st.steps.max(1) as f64 * 1e9,
             });
         }
+        Err(_) if interrupted() => {
+            info["status"] = json!("interrupted");
+            info["error"] = json!("interrupted by a signal (SIGINT or SIGTERM)");
+        }
         Err(e) => {
             info["status"] = json!("failed");
-            info["error"] = json!(e.to_string());
+            info["error"] = json!(config.input_error(e.clone()).to_string());
         }
     }
     write_atomic(
@@ -109,9 +134,18 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
             );
             Ok(())
         }
+        Err(_) if interrupted() => Err(Interrupted(format!(
+            "interrupted by a signal: the {rows} rows recorded are in {0}/response.csv and \
+             response.npz, and {0}/run.json says \"status\": \"interrupted\"",
+            out.display()
+        ))
+        .into()),
         Err(e) => {
-            eprintln!("the {rows} rows recorded before the failure are in {}/response.csv and response.npz", out.display());
-            Err(config.input_error(e).into())
+            let e = config.input_error(e);
+            if rows > 0 {
+                eprintln!("the {rows} rows recorded before the failure are in {}/response.csv and response.npz", out.display());
+            }
+            Err(e.into())
         }
     }
 }

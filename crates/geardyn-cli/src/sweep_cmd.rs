@@ -398,7 +398,20 @@ fn read_plan(dir: &Path) -> Result<Plan> {
             },
         )
     })?;
-    Ok(serde_json::from_str(&text)?)
+    serde_json::from_str(&text).map_err(|e| {
+        geardyn::Error::in_file(
+            &p,
+            geardyn::Error::Schema {
+                line: Some(e.line()),
+                key: None,
+                suggestion: None,
+                message: format!(
+                    "not a sweep plan ({e}); write it again with `geardyn sweep plan`"
+                ),
+            },
+        )
+        .into()
+    })
 }
 
 /// Number of array tasks of a plan.
@@ -455,6 +468,7 @@ fn sbatch(dir: &Path, plan: &Plan, o: &SlurmOptions, array: &str) -> String {
 /// `geardyn sweep plan`.
 pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions) -> Result<()> {
     let p = make_plan(path, chunk)?;
+    let _lock = crate::output::OutputLock::take(dir)?;
     write_plan(dir, &p)?;
     std::fs::create_dir_all(dir.join("logs"))?;
     let n = tasks(&p);
@@ -508,6 +522,7 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
             }
         }
     }
+    let _lock = crate::output::OutputLock::take(dir)?;
     write_plan(dir, &p)?;
     let todo: Vec<Case> = (0..p.cases.len())
         .filter(|&i| !(resume && is_finished(dir, &p, i)))
@@ -645,7 +660,7 @@ pub fn collect(dir: &Path, resubmit: Option<&SlurmOptions>) -> Result<()> {
         dir.display()
     );
     for f in &failed {
-        println!("  failed {f}");
+        eprintln!("  failed {f}");
     }
     if !missing.is_empty() {
         println!("  missing cases: {}", compact(&missing));

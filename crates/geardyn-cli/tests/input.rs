@@ -198,3 +198,170 @@ fn an_override_the_runs_would_ignore_is_refused() {
     let o = geardyn(&["sweep", s(&p), "--out", s(&out), "--quiet"]);
     refused(&o, &out, &["integrator.output_interval_s"]);
 }
+
+#[test]
+fn a_folder_another_run_writes_into_is_refused_at_once() {
+    let dir = tmp("locked_out");
+    let cfg = quick_sim(&dir, |t| t);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // A living process holds the folder: this test's own.
+    let me = std::process::id().to_string();
+    std::fs::write(out.join(".geardyn.lock"), format!("{me}\n")).unwrap();
+    let o = geardyn(&["simulate", s(&cfg), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &[s(&out), &format!("PID {me}")]);
+    assert!(!out.join("run.json").exists());
+    let doe = dir.join("design.toml");
+    std::fs::write(&doe, format!("base = \"sim.toml\"\n{FACTOR}")).unwrap();
+    let o = geardyn(&["doe", s(&doe), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &[s(&out), &format!("PID {me}")]);
+    assert!(!out.join("cases.csv").exists());
+    // A lock whose holder is gone is stale: the run takes the folder and frees it.
+    std::fs::write(out.join(".geardyn.lock"), "4194304000\n").unwrap();
+    let o = geardyn(&["simulate", s(&cfg), "--out", s(&out), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join(".geardyn.lock").exists());
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains("partial")), "{names:?}");
+}
+
+#[test]
+fn a_signal_ends_a_run_with_valid_files_and_status_interrupted() {
+    let dir = tmp("interrupted");
+    let long = quick_sim(&dir, |t| {
+        t.replace("duration_s = 0.001", "duration_s = 20.0")
+    });
+    let short = dir.join("short.toml");
+    std::fs::write(
+        &short,
+        std::fs::read_to_string(quick_sim(&tmp("interrupted_short"), |t| t)).unwrap(),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    // An earlier, finished run in the folder.
+    let o = geardyn(&["simulate", s(&short), "--out", s(&out), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut child = command(&["simulate", s(&long), "--out", s(&out), "--quiet"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let partial = out.join(format!(".partial-{}", child.id()));
+    let clock = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(clock.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // The earlier run's files no longer look current.
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["status"], "running");
+    assert!(!out.join("response.csv").exists());
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["status"], "interrupted");
+    let rows = run["rows"].as_u64().unwrap();
+    assert!(rows > 0);
+    let csv = std::fs::read_to_string(out.join("response.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, rows + 1);
+    let mut zip =
+        zip::ZipArchive::new(std::fs::File::open(out.join("response.npz")).unwrap()).unwrap();
+    let mut npy = Vec::new();
+    std::io::Read::read_to_end(&mut zip.by_name("t_s.npy").unwrap(), &mut npy).unwrap();
+    let header = String::from_utf8_lossy(&npy[10..128]).into_owned();
+    assert!(header.contains(&format!("'shape': ({rows},)")), "{header}");
+    assert_eq!(npy.len() as u64, 128 + 8 * rows);
+    assert!(!partial.exists() && !out.join(".geardyn.lock").exists());
+}
+
+#[test]
+fn messages_name_the_path_field_or_file() {
+    // --out that is a file.
+    let dir = tmp("out_is_a_file");
+    let cfg = quick_sim(&dir, |t| t);
+    let file = dir.join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let o = geardyn(&["simulate", s(&cfg), "--out", s(&file), "--quiet"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(s(&file)) && err.contains("--out") && !err.contains("os error 17"),
+        "{err}"
+    );
+    // A corrupt plan.json names the file.
+    let plan_dir = tmp("corrupt_plan");
+    std::fs::write(plan_dir.join("plan.json"), "not json").unwrap();
+    let o = geardyn(&["sweep", "run-case", s(&plan_dir), "--case", "0"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("plan.json"), "{err}");
+    // A gear speed in the pinion's sense names the key.
+    let (o, out) = simulate("gear_speed_sign", |t| {
+        t.replace(
+            "pinion_speed_rad_s = 628.32",
+            "pinion_speed_rad_s = 628.32\ngear_speed_rad_s = 239.9",
+        )
+    });
+    refused(&o, &out, &["operating.gear_speed_rad_s"]);
+    // A NaN in the initial state: the key, and no word of recorded rows.
+    let (o, out) = simulate("initial_u_nan", |t| {
+        t.replace(
+            "initial = \"static\"",
+            "initial = \"given\"\ninitial_u = [0.0, nan, 0.0, 0.0, 0.0, 0.0]",
+        )
+    });
+    refused(&o, &out, &["integrator.initial_u"]);
+    assert!(!stderr(&o).contains("rows recorded"), "{}", stderr(&o));
+    // A NaN phase of the static transmission error: its TOML key.
+    let (o, out) = simulate("ste_phase_nan", |t| {
+        t.replace(
+            "model = \"none\"                    #",
+            "model = \"harmonic\"\namplitudes_um = [1.0]\nphases_deg = [nan]\n#",
+        )
+    });
+    refused(&o, &out, &["ste.phases_deg[0]"]);
+    // Misspelt keys: the suggestion's dotted path.
+    for (from, to, suggestion) in [
+        ("[integrator]", "[integrater]", "did you mean `integrator`"),
+        (
+            "[supports.pinion]",
+            "[supports.pinon]",
+            "did you mean `supports.pinion`",
+        ),
+    ] {
+        let (o, out) = simulate("misspelt", |t| t.replace(from, to));
+        refused(&o, &out, &[suggestion]);
+        assert!(
+            !stderr(&o).contains("`.") && !stderr(&o).contains(".."),
+            "{}",
+            stderr(&o)
+        );
+    }
+    for (text, suggestion) in [
+        (
+            FACTOR.replace("[[factors]]", "[[factor]]"),
+            "did you mean `factors`",
+        ),
+        (
+            FACTOR.replace("keys =", "key ="),
+            "did you mean `factors.keys`",
+        ),
+    ] {
+        let (dir, p) = design("misspelt_factor", &format!("base = \"sim.toml\"\n{text}"));
+        let out = dir.join("out");
+        let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet"]);
+        refused(&o, &out, &[suggestion]);
+    }
+}

@@ -294,6 +294,23 @@ impl Config {
         let ratio = pair.gear.base_radius / pair.pinion.base_radius;
         let wp = op.pinion_speed_rad_s;
         let tp = op.drive_torque_n_m;
+        if let Some(wg) = op.gear_speed_rad_s {
+            // The gears of an external pair turn in opposite senses.
+            if wp != 0.0 && wg.is_finite() && wg * wp >= 0.0 {
+                return Err(Error::invalid(
+                    "operating.gear_speed_rad_s",
+                    wg,
+                    format!(
+                        "turns in the sense of the pinion (pinion_speed_rad_s = {wp}): \
+                         the gears of an external pair turn in opposite senses"
+                    ),
+                    format!(
+                        "a speed of the sign opposite to {wp}, nominally {}",
+                        -wp / ratio
+                    ),
+                ));
+            }
+        }
         let ste = self.ste(wp.abs() * pair.pinion.teeth as f64)?;
         GearPairModel::new(SystemParams {
             pair,
@@ -421,6 +438,22 @@ impl Config {
                 })?,
                 v: int.initial_v.unwrap_or([0.0; 6]),
             },
+        })
+        .and_then(|initial| {
+            // A non-finite start is refused here, before a run opens any file.
+            if let InitialCondition::Given { u, v } = &initial {
+                for (key, x) in [("integrator.initial_u", u), ("integrator.initial_v", v)] {
+                    if let Some(i) = x.iter().position(|x| !x.is_finite()) {
+                        return Err(Error::invalid(
+                            format!("{key}[{i}]"),
+                            format!("{x:?}"),
+                            "is not a finite number",
+                            "6 finite values (m and rad, or m/s and rad/s)",
+                        ));
+                    }
+                }
+            }
+            Ok(initial)
         })
     }
 
