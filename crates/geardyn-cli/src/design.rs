@@ -162,6 +162,18 @@ pub fn load_base(
     Ok((base_path, base_text, config))
 }
 
+/// The contents of every file `config` refers to ([`Config::referenced_files`]),
+/// each after its key: parts of a fingerprint, so that a changed table
+/// changes the design.
+pub fn referenced_contents(config: &Config) -> geardyn::Result<Vec<Vec<u8>>> {
+    let mut parts = Vec::new();
+    for f in config.referenced_files() {
+        parts.push(f.key.as_bytes().to_vec());
+        parts.push(f.contents().map_err(|e| config.input_error(e))?);
+    }
+    Ok(parts)
+}
+
 /// An input error of the design file `path`: the `field` (a key of the
 /// design, or a command-line option), its value, why, and what is allowed.
 pub fn invalid(
@@ -176,10 +188,10 @@ pub fn invalid(
 
 /// The fingerprint of a design: FNV-1a, a fixed 64-bit hash of its parts
 /// (the texts that define it), the same across runs and builds.
-pub fn fingerprint(parts: &[&str]) -> String {
+pub fn fingerprint<P: AsRef<[u8]>>(parts: &[P]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for p in parts {
-        for b in p.bytes().chain(std::iter::once(0)) {
+        for &b in p.as_ref().iter().chain(std::iter::once(&0)) {
             h ^= b as u64;
             h = h.wrapping_mul(0x0000_0100_0000_01b3);
         }

@@ -129,7 +129,9 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
     let _lock = crate::output::OutputLock::take(out)?;
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let fingerprint = design::fingerprint(&[&text, &base_text]);
+    let mut parts = vec![text.as_bytes().to_vec(), base_text.as_bytes().to_vec()];
+    parts.extend(design::referenced_contents(&base)?);
+    let fingerprint = design::fingerprint(&parts);
     let case_file = |c: &Case| out.join("cases").join(format!("case_{:05}.json", c.index));
     let level_values = |c: &Case| -> Vec<f64> {
         factors

@@ -250,7 +250,15 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
             .with_context(|| format!("case {i}"))?;
     }
     Ok(Plan {
-        design: design::fingerprint(&[&text, &base_text, &chunk.to_string()]),
+        design: {
+            let mut parts = vec![
+                text.as_bytes().to_vec(),
+                base_text.as_bytes().to_vec(),
+                chunk.to_string().into_bytes(),
+            ];
+            parts.extend(design::referenced_contents(&base)?);
+            design::fingerprint(&parts)
+        },
         names: sw.parameters.iter().map(|p| p.name.clone()).collect(),
         keys,
         cases,

@@ -365,3 +365,41 @@ fn messages_name_the_path_field_or_file() {
         refused(&o, &out, &[suggestion]);
     }
 }
+
+#[test]
+fn resume_reruns_the_cases_whose_referenced_files_changed() {
+    let table = |k_low: f64| {
+        let mut t = String::from("mesh_phase,k_n_per_m\n");
+        for i in 0..20 {
+            let phase = i as f64 / 20.0;
+            let k = if phase < 0.6 { 5.0e8 } else { k_low };
+            t.push_str(&format!("{phase},{k}\n"));
+        }
+        t
+    };
+    let dir = tmp("resume_table");
+    quick_sim(&dir, |t| {
+        t.replace(
+            "model = \"rectangular\"\nk_max_n_per_m = 5.093e8\nk_min_n_per_m = 3.024e8",
+            "model = \"table\"\nfile = \"k.csv\"",
+        )
+    });
+    std::fs::write(dir.join("k.csv"), table(3.0e8)).unwrap();
+    let p = dir.join("design.toml");
+    std::fs::write(
+        &p,
+        format!("base = \"sim.toml\"\n{FACTOR}[analysis]\nwindow_s = 0.002\n"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = || {
+        let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet", "--resume"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert!(run().contains("0 reused"));
+    assert!(run().contains("1 reused"));
+    std::fs::write(dir.join("k.csv"), table(2.0e8)).unwrap();
+    let text = run();
+    assert!(text.contains("0 reused"), "{text}");
+}
