@@ -162,6 +162,51 @@ pub fn load_base(
     Ok((base_path, base_text, config))
 }
 
+/// The largest design `doe` and `sweep` run without `--max-cases`.
+pub const DEFAULT_MAX_CASES: u64 = 100_000;
+
+/// The number of cases of a full grid of `counts` values per factor,
+/// refused (before any allocation) above `limit`, with the estimate and the
+/// flag that raises it.
+pub fn check_cases(
+    path: &Path,
+    counts: impl IntoIterator<Item = usize>,
+    limit: u64,
+) -> geardyn::Result<u64> {
+    let mut n: u64 = 1;
+    let mut factors = 0u64;
+    for c in counts {
+        n = n.saturating_mul(c as u64);
+        factors += 1;
+    }
+    if n > limit {
+        // Each case holds its levels and a built model while it waits to run.
+        let bytes = n as f64 * (8.0 * factors as f64 + 4096.0);
+        return Err(invalid(
+            path,
+            "--max-cases",
+            n,
+            format!(
+                "the design has {n} cases (about {:.3e} bytes of memory before any runs), \
+                 more than the limit of {limit} cases",
+                bytes
+            ),
+            format!("at most {limit} cases; raise the limit with --max-cases N"),
+        ));
+    }
+    Ok(n)
+}
+
+/// The threads for `jobs` jobs: `requested` (0: every core), at most one per job.
+pub fn threads_for(requested: usize, jobs: usize) -> usize {
+    let t = if requested == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        requested
+    };
+    t.min(jobs.max(1))
+}
+
 /// The contents of every file `config` refers to ([`Config::referenced_files`]),
 /// each after its key: parts of a fingerprint, so that a changed table
 /// changes the design.

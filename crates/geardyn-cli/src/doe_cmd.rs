@@ -67,7 +67,16 @@ fn finished(path: &Path, fingerprint: &str, levels: &[f64]) -> Option<serde_json
 }
 
 /// Runs `geardyn doe`.
-pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -> Result<()> {
+///
+/// A design of more than `max_cases` cases is refused before anything is built.
+pub fn run(
+    path: &Path,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+    resume: bool,
+    max_cases: u64,
+) -> Result<()> {
     let (text, doe): (String, DoeConfig) = design::read(path)?;
     if doe.factors.is_empty() {
         return Err(design::invalid(
@@ -105,6 +114,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             levels: f.levels.clone(),
         })
         .collect();
+    design::check_cases(path, factors.iter().map(|f| f.levels.len()), max_cases)?;
     let cases = full_factorial(&factors);
     // Build and check every case before running any.
     let mut sims = Vec::new();
@@ -176,6 +186,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         .filter(|c| reused[c.index].is_none())
         .map(|c| c.index)
         .collect();
+    let threads = design::threads_for(threads, pending.len());
     let per_group = cases_per_batch(pending.len(), threads);
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for &i in &pending {

@@ -48,6 +48,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse a run whose files would take more than this (GB).
+        #[arg(long, default_value_t = 50.0, value_parser = in_range(1e-6, 1e6, "GB"))]
+        max_output_gb: f64,
     },
     /// Run a factorial design of experiments (factors and levels over config keys) in parallel;
     /// writes cases.csv, cases/case_NNNNN.json as each case ends, responses.csv and effects.md.
@@ -66,6 +69,9 @@ enum Command {
         /// Reuse the cases an earlier, interrupted run of the same design finished in --out.
         #[arg(long)]
         resume: bool,
+        /// Refuse a design of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
     },
     /// Parameter sweeps: `geardyn sweep SWEEP.toml --out DIR` on all cores here, or
     /// `plan` / `run-case` / `collect` for Slurm job arrays (docs/cluster.md).
@@ -88,6 +94,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse a sweep of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
     },
     /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
     /// exact forms, with and without unbalance), the cost of recording, the build
@@ -213,6 +222,9 @@ enum SweepAction {
         /// Cases per array task.
         #[arg(long, default_value_t = 1)]
         chunk: usize,
+        /// Refuse a sweep of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
         #[command(flatten)]
         slurm: SlurmArgs,
     },
@@ -290,6 +302,11 @@ fn in_range(lo: f64, hi: f64, unit: &'static str) -> impl Fn(&str) -> Result<f64
     }
 }
 
+/// The default of `--max-cases`.
+const fn doe_cases_default() -> u64 {
+    geardyn_cli::design::DEFAULT_MAX_CASES
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -352,22 +369,27 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             out,
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
-        Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
+        Command::Simulate {
+            config,
+            out,
+            quiet,
+            max_output_gb,
+        } => simulate_cmd::run(&config, &out, quiet, max_output_gb),
         Command::Bench {
             json,
             steps,
             repeats,
             paper_dt,
         } => bench_cmd::run(json, steps, repeats.into(), paper_dt),
-        Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, slurm }), .. } => {
-            sweep_cmd::plan(&config, &out, chunk, &slurm.options())
+        Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, max_cases, slurm }), .. } => {
+            sweep_cmd::plan(&config, &out, chunk, &slurm.options(), max_cases)
         }
         Command::Sweep { action: Some(SweepAction::RunCase { dir, case }), .. } => sweep_cmd::run_case(&dir, case),
         Command::Sweep { action: Some(SweepAction::Collect { dir, resubmit, slurm }), .. } => {
             sweep_cmd::collect(&dir, resubmit.then(|| slurm.options()).as_ref())
         }
-        Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet } => {
-            sweep_cmd::run_local(&c, &o, threads.into(), resume, quiet)
+        Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet, max_cases } => {
+            sweep_cmd::run_local(&c, &o, threads.into(), resume, quiet, max_cases)
         }
         Command::Sweep { action: None, .. } => Cli::command()
             .error(
@@ -381,7 +403,8 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             threads,
             quiet,
             resume,
-        } => doe_cmd::run(&config, &out, threads.into(), quiet, resume),
+            max_cases,
+        } => doe_cmd::run(&config, &out, threads.into(), quiet, resume, max_cases),
         Command::Reproduce {
             target: Target::Paper,
             law,

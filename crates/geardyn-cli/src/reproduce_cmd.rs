@@ -248,20 +248,25 @@ pub fn run(a: &Args) -> Result<()> {
             .with_context(|| format!("cannot create {}", dir.join("cases").display()))?;
     }
     let clock = std::time::Instant::now();
-    let results = reproduce(&opts, a.threads, &[4], |sim, r| {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-        // Save each case as soon as it is done.
-        if let (Some(dir), Ok(res)) = (&a.out, r) {
-            let _guard = saved.lock();
-            let v = case_json(res);
-            let _ = write_atomic(
-                &dir.join("cases").join(format!("sim{sim}.json")),
-                v.to_string().as_bytes(),
-            );
-        }
-    });
+    let results = reproduce(
+        &opts,
+        crate::design::threads_for(a.threads, 8),
+        &[4],
+        |sim, r| {
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            // Save each case as soon as it is done.
+            if let (Some(dir), Ok(res)) = (&a.out, r) {
+                let _guard = saved.lock();
+                let v = case_json(res);
+                let _ = write_atomic(
+                    &dir.join("cases").join(format!("sim{sim}.json")),
+                    v.to_string().as_bytes(),
+                );
+            }
+        },
+    );
     let wall = clock.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();

@@ -10,8 +10,12 @@ use geardyn::integrate::{simulate, static_equilibrium, InitialCondition};
 use serde_json::json;
 use std::path::Path;
 
-/// Runs `geardyn simulate`.
-pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
+/// Bytes of output per recorded row: CSV text, the NPY files and their NPZ copy.
+const BYTES_PER_ROW: f64 = 20.0 * (20.0 + 8.0 + 8.0);
+
+/// Runs `geardyn simulate`; a run whose files would exceed `max_output_gb`
+/// (GB) is refused before it starts.
+pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<()> {
     let config = Config::load(path)?;
     let sim = config.simulation()?;
     let model = &sim.model;
@@ -24,6 +28,22 @@ pub fn run(path: &Path, out: &Path, quiet: bool) -> Result<()> {
         _ => None,
     };
     let steps = s.steps();
+    let rows = (steps / s.record_every.max(1)) as f64 + 1.0;
+    let bytes = rows * BYTES_PER_ROW;
+    if bytes > max_output_gb * 1e9 {
+        return Err(geardyn::Error::invalid(
+            "--max-output-gb",
+            max_output_gb,
+            format!(
+                "the run of {steps} steps records about {rows:.3e} rows, about {:.3} GB of \
+                 files, more than the limit of {max_output_gb} GB",
+                bytes / 1e9
+            ),
+            "a coarser integrator.output_interval_s, a shorter integrator.duration_s, \
+             or a higher limit with --max-output-gb",
+        )
+        .into());
+    }
     let bar = if quiet {
         None
     } else {

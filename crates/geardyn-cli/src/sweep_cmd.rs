@@ -157,7 +157,8 @@ fn values_of(p: &ParameterConfig, i: usize, path: &Path) -> geardyn::Result<Vec<
 }
 
 /// Reads a sweep file and lays out its cases (and checks every case config).
-pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
+/// A grid of more than `max_cases` cases is refused before it is laid out.
+pub fn make_plan(path: &Path, chunk: usize, max_cases: u64) -> Result<Plan> {
     let (text, sw): (String, SweepConfig) = design::read(path)?;
     if sw.parameters.is_empty() {
         return Err(design::invalid(
@@ -187,6 +188,7 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
         .collect::<geardyn::Result<_>>()?;
     let cases: Vec<Vec<f64>> = match sw.sampling {
         None => {
+            design::check_cases(path, values.iter().map(Vec::len), max_cases)?;
             let factors: Vec<Factor> = sw
                 .parameters
                 .iter()
@@ -202,6 +204,7 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
                 .collect()
         }
         Some(s) => {
+            design::check_cases(path, [s.samples], max_cases)?;
             if s.samples == 0 || s.samples > 10_000_000 {
                 return Err(design::invalid(
                     path,
@@ -474,8 +477,8 @@ fn sbatch(dir: &Path, plan: &Plan, o: &SlurmOptions, array: &str) -> String {
 }
 
 /// `geardyn sweep plan`.
-pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions) -> Result<()> {
-    let p = make_plan(path, chunk)?;
+pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions, max_cases: u64) -> Result<()> {
+    let p = make_plan(path, chunk, max_cases)?;
     let _lock = crate::output::OutputLock::take(dir)?;
     write_plan(dir, &p)?;
     std::fs::create_dir_all(dir.join("logs"))?;
@@ -515,8 +518,15 @@ pub fn run_case(dir: &Path, task: usize) -> Result<()> {
 }
 
 /// `geardyn sweep` on this machine: plan, every case on `threads` threads, collect.
-pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: bool) -> Result<()> {
-    let p = make_plan(path, 1)?;
+pub fn run_local(
+    path: &Path,
+    dir: &Path,
+    threads: usize,
+    resume: bool,
+    quiet: bool,
+    max_cases: u64,
+) -> Result<()> {
+    let p = make_plan(path, 1, max_cases)?;
     if resume {
         if let Ok(old) = read_plan(dir) {
             if old.design != p.design {
@@ -546,6 +556,7 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
     }
     let clock = std::time::Instant::now();
     // Groups of up to four cases, as many groups as threads.
+    let threads = design::threads_for(threads, todo.len().div_ceil(4));
     let per_group = cases_per_batch(todo.len(), threads);
     let groups: Vec<Vec<usize>> = todo
         .chunks(per_group)

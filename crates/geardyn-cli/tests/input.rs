@@ -403,3 +403,54 @@ fn resume_reruns_the_cases_whose_referenced_files_changed() {
     let text = run();
     assert!(text.contains("0 reused"), "{text}");
 }
+
+#[test]
+fn sizes_beyond_the_limits_are_refused_with_the_estimate() {
+    let levels: Vec<String> = (0..1000).map(|i| format!("{}.0", i)).collect();
+    let factor = |name: &str, key: &str| {
+        format!(
+            "[[factors]]\nname = \"{name}\"\nkeys = [\"{key}\"]\nlevels = [{}]\n",
+            levels.join(", ")
+        )
+    };
+    let text = format!(
+        "base = \"sim.toml\"\n{}{}{}",
+        factor("a", "unbalance.pinion.moment_kg_m"),
+        factor("b", "unbalance.gear.moment_kg_m"),
+        factor("c", "unbalance.pinion.phase_deg")
+    );
+    let (dir, p) = design("doe_too_big", &text);
+    let out = dir.join("out");
+    let o = geardyn(&["doe", s(&p), "--out", s(&out), "--quiet"]);
+    refused(&o, &out, &["--max-cases", "1000000000 cases", "100000"]);
+    assert!(!out.exists());
+    let parameter = |name: &str, key: &str| {
+        factor(name, key)
+            .replace("factors", "parameters")
+            .replace("levels", "values")
+    };
+    let text = format!(
+        "base = \"sim.toml\"\n{}{}",
+        parameter("a", "unbalance.pinion.moment_kg_m"),
+        parameter("b", "unbalance.gear.moment_kg_m")
+    );
+    let (dir, p) = design("sweep_too_big", &text);
+    let out = dir.join("out");
+    let o = geardyn(&[
+        "sweep",
+        s(&p),
+        "--out",
+        s(&out),
+        "--quiet",
+        "--max-cases",
+        "1000",
+    ]);
+    refused(&o, &out, &["--max-cases", "1000000 cases"]);
+    // A run that would write about 1e11 rows.
+    let (o, out) = simulate("output_too_big", |t| {
+        t.replace("duration_s = 0.001", "duration_s = 1.0e5")
+            .replace("output_interval_s = 1.0e-5", "output_interval_s = 1.0e-6")
+    });
+    refused(&o, &out, &["--max-output-gb", "GB"]);
+    assert!(!out.exists());
+}
