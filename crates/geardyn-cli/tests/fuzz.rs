@@ -1,10 +1,12 @@
-//! Property-based fuzzing of the config loader and the geometry and stiffness
-//! builders: no input may panic, hang, or give a non-finite result that is
-//! reported as a success.
+//! Property-based fuzzing of the config loader, the geometry and stiffness
+//! builders and the command's flags: no input may panic, hang, or give a
+//! non-finite result that is reported as a success; NaN in every numeric
+//! field and arrays of the wrong length are refused naming the key; a flag
+//! out of its range exits 2 naming the flag.
 //!
 //! CI runs the default 256 cases per property; the long run is
 //! `PROPTEST_CASES=50000 cargo test --release -p geardyn-cli --test fuzz`
-//! (two properties: 100,000 inputs).
+//! (three properties: 150,000 inputs).
 
 use geardyn::config::Config;
 use geardyn::geometry::{BasicRack, GearPair, GearSpec, Material, PairSpec};
@@ -17,6 +19,147 @@ fn base_config() -> String {
     std::fs::read_to_string(p)
         .unwrap()
         .replace("table_nodes = 1025", "table_nodes = 33")
+}
+
+/// The base config with every array key of the schema set: a harmonic STE
+/// with phases and a given initial state.
+fn config_with_arrays() -> String {
+    base_config()
+        .replace(
+            "model = \"none\"                    #",
+            "model = \"harmonic\"\namplitudes_um = [1.0, 0.5]\nphases_deg = [0.0, 30.0]\n#",
+        )
+        .replace(
+            "initial = \"static\"",
+            "initial = \"given\"\ninitial_u = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\
+             initial_v = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        )
+}
+
+/// The key of a `key = value` line.
+fn key_of(line: &str) -> String {
+    line.split('=').next().unwrap().trim().to_string()
+}
+
+/// Whether a simulation can be built from `text`, or the error's message.
+fn simulation_of(text: &str) -> Result<(), String> {
+    Config::from_toml_str_at(text, "fuzz.toml")
+        .and_then(|c| c.simulation().map(|_| ()))
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn nan_in_every_numeric_field_is_refused_naming_it() {
+    let text = config_with_arrays();
+    assert_eq!(simulation_of(&text), Ok(()));
+    let lines: Vec<&str> = text.lines().collect();
+    let mut checked = 0;
+    for (i, line) in lines.iter().enumerate() {
+        let Some((_, value)) = line.split_once('=') else {
+            continue;
+        };
+        let value = value.split('#').next().unwrap().trim();
+        if line.trim_start().starts_with('#') || value.starts_with('"') {
+            continue;
+        }
+        let numbers = value
+            .trim_matches(|c| c == '[' || c == ']')
+            .split(',')
+            .count();
+        // NaN in each place of the value.
+        for j in 0..numbers {
+            let new = if value.starts_with('[') {
+                let mut v: Vec<String> = value
+                    .trim_matches(|c| c == '[' || c == ']')
+                    .split(',')
+                    .map(|x| x.trim().to_string())
+                    .collect();
+                v[j] = "nan".into();
+                format!("[{}]", v.join(", "))
+            } else if value.parse::<i64>().is_ok() && !value.contains('.') {
+                continue; // an integer key: NaN is not of its type (a schema error)
+            } else {
+                "nan".to_string()
+            };
+            let mut edited = lines.clone();
+            let replaced = format!("{} = {new}", key_of(line));
+            edited[i] = &replaced;
+            let err =
+                simulation_of(&edited.join("\n")).expect_err(&format!("NaN accepted: {replaced}"));
+            let key = key_of(line);
+            assert!(err.contains(&key), "`{key}` not named: {err}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 40, "{checked}");
+}
+
+#[test]
+fn arrays_of_the_wrong_length_are_refused_naming_them() {
+    let text = config_with_arrays();
+    let lines: Vec<&str> = text.lines().collect();
+    let mut checked = 0;
+    for (i, line) in lines.iter().enumerate() {
+        let Some((key, value)) = line.split_once('=') else {
+            continue;
+        };
+        let value = value.split('#').next().unwrap().trim();
+        if line.trim_start().starts_with('#') || !value.starts_with('[') || value.contains('"') {
+            continue;
+        }
+        let inner = value.trim_matches(|c| c == '[' || c == ']');
+        let (longer, shorter) = (
+            format!("[{inner}, 1.0]"),
+            format!("[{}]", inner.rsplit_once(',').map_or("", |(a, _)| a)),
+        );
+        for new in [longer, shorter] {
+            let mut edited = lines.clone();
+            let replaced = format!("{key}= {new}");
+            edited[i] = &replaced;
+            let err = simulation_of(&edited.join("\n"))
+                .expect_err(&format!("length accepted: {replaced}"));
+            let key = key.trim();
+            assert!(err.contains(key), "`{key}` not named: {err}");
+            checked += 1;
+        }
+    }
+    assert_eq!(
+        checked,
+        2 * 5,
+        "gravity, amplitudes, phases, initial_u, initial_v"
+    );
+}
+
+/// Flags with values outside their ranges, for commands whose other
+/// arguments do not matter (the flags are checked first).
+fn bad_flag() -> impl Strategy<Value = (Vec<&'static str>, &'static str, &'static str)> {
+    let reals = ["nan", "inf", "-inf", "1e300", "-1e300", "x", "", "-1"];
+    let counts = ["-1", "x", "1.5", "nan", "99999999999999999999999"];
+    let reproduce = vec!["reproduce", "paper", "--quiet"];
+    let simulate = vec!["simulate", "c.toml", "--out", "o", "--quiet"];
+    let doe = vec!["doe", "d.toml", "--out", "o", "--quiet"];
+    prop_oneof![
+        (
+            prop::sample::select(vec!["--dt", "--tolerance-m", "--window-s", "--skip-s"]),
+            prop::sample::select(reals.to_vec())
+        )
+            .prop_map(move |(f, v)| (reproduce.clone(), f, v)),
+        (
+            Just("--threads"),
+            prop::sample::select([counts.to_vec(), vec!["5000", "1025"]].concat())
+        )
+            .prop_map(|(f, v)| (vec!["reproduce", "paper", "--quiet"], f, v)),
+        prop::sample::select([reals.to_vec(), vec!["0"]].concat()).prop_map(move |v| (
+            simulate.clone(),
+            "--max-output-gb",
+            v
+        )),
+        (
+            prop::sample::select(vec!["--max-cases", "--threads"]),
+            prop::sample::select(counts.to_vec())
+        )
+            .prop_map(move |(f, v)| (doe.clone(), f, v)),
+    ]
 }
 
 /// Values a careless or hostile user might type.
@@ -33,6 +176,12 @@ fn wild_value() -> impl Strategy<Value = String> {
         Just("\"x\"".to_string()),
         Just("[]".to_string()),
         Just("[1.0, 2.0]".to_string()),
+        // Arrays of the wrong length, and with NaN in them.
+        Just("[0.0, 0.0, -9.81]".to_string()),
+        Just("[-9.81]".to_string()),
+        Just("[nan, 0.0]".to_string()),
+        Just("[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]".to_string()),
+        Just("[0.0, nan, 0.0, 0.0, 0.0]".to_string()),
         Just("true".to_string()),
         Just("{}".to_string()),
         (-1e3f64..1e3).prop_map(|x| format!("{x:?}")),
@@ -204,6 +353,19 @@ proptest! {
     fn config_loader_never_panics(edits in edits()) {
         let text = apply(&base_config(), &edits);
         check_config(&text)?;
+    }
+
+    #[test]
+    fn bad_flags_exit_2_naming_the_flag((mut args, flag, value) in bad_flag()) {
+        let arg = format!("{flag}={value}");
+        args.push(&arg);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_geardyn"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        prop_assert_eq!(out.status.code(), Some(2), "{:?}: {}", args, err);
+        prop_assert!(err.contains(flag), "{:?}: {}", args, err);
     }
 
     #[test]

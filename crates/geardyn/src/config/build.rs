@@ -238,7 +238,7 @@ impl Config {
                         "ste.phases_deg",
                         format!("{:?}", c.phases_deg),
                         format!(
-                            "{} phases for {} amplitudes",
+                            "{} phases for {} amplitudes in ste.amplitudes_um",
                             c.phases_deg.len(),
                             c.amplitudes_um.len()
                         ),
@@ -294,6 +294,27 @@ impl Config {
         let ratio = pair.gear.base_radius / pair.pinion.base_radius;
         let wp = op.pinion_speed_rad_s;
         let tp = op.drive_torque_n_m;
+        if !wp.is_finite() {
+            return Err(Error::invalid(
+                "operating.pinion_speed_rad_s",
+                wp,
+                "is not a finite number",
+                "finite values (rad/s)",
+            ));
+        }
+        for (gear, u) in [
+            ("pinion", &self.unbalance.pinion),
+            ("gear", &self.unbalance.gear),
+        ] {
+            if !u.phase_deg.is_finite() {
+                return Err(Error::invalid(
+                    format!("unbalance.{gear}.phase_deg"),
+                    u.phase_deg,
+                    "is not a finite number",
+                    "finite values (deg)",
+                ));
+            }
+        }
         if let Some(wg) = op.gear_speed_rad_s {
             // The gears of an external pair turn in opposite senses.
             if wp != 0.0 && wg.is_finite() && wg * wp >= 0.0 {
