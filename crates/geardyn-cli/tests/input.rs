@@ -244,7 +244,7 @@ fn a_signal_ends_a_run_with_valid_files_and_status_interrupted() {
     // An earlier, finished run in the folder.
     let o = geardyn(&["simulate", s(&short), "--out", s(&out), "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let mut child = command(&["simulate", s(&long), "--out", s(&out), "--quiet"])
+    let child = command(&["simulate", s(&long), "--out", s(&out), "--quiet"])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
