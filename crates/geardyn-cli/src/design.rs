@@ -3,6 +3,7 @@
 //! and the fingerprint that identifies a design across runs.
 
 use anyhow::{Context, Result};
+use geardyn::analysis::paper::SpectralRun;
 use geardyn::analysis::spectrum::Window;
 use geardyn::config::{self, Config};
 use serde::{Deserialize, Serialize};
@@ -68,6 +69,73 @@ impl AnalysisConfig {
     }
 }
 
+/// Keys of the base config that a spectral run does not read: its duration
+/// and records come from `[analysis]`, its scheme is Newmark's with the
+/// default Newton tolerance and kernel.
+const IGNORED_KEYS: &[&str] = &[
+    "integrator.duration_s",
+    "integrator.output_interval_s",
+    "integrator.method",
+    "integrator.rho_inf",
+    "integrator.newton_tolerance_m",
+    "integrator.kernel",
+];
+
+/// Refuses a key (of `[overrides]` or of a factor, `what`) that the cases'
+/// spectral runs would ignore.
+pub fn check_key(path: &Path, what: &str, key: &str) -> geardyn::Result<()> {
+    if IGNORED_KEYS.contains(&key) {
+        return Err(invalid(
+            path,
+            what,
+            key,
+            "the cases' spectral runs do not read this key: their duration is \
+             analysis.skip_s + analysis.window_s, their records every \
+             analysis.sample_interval_s, their scheme Newmark's",
+            "a key the runs read (e.g. integrator.dt_s, integrator.adaptive_tolerance_m, \
+             operating.*, supports.*), or the [analysis] settings",
+        ));
+    }
+    Ok(())
+}
+
+/// The spectral run of a case with `settings` and `initial`: `[analysis]`
+/// of the design file `path`, checked (an error names the `analysis.` key).
+pub fn spectral_run(
+    path: &Path,
+    analysis: &AnalysisConfig,
+    settings: &geardyn::integrate::Settings,
+    initial: geardyn::integrate::InitialCondition,
+) -> geardyn::Result<SpectralRun> {
+    let run = SpectralRun {
+        dt: settings.dt,
+        window_length: analysis.window_s,
+        skip: analysis.skip_s,
+        sample_interval: analysis.sample_interval_s,
+        window: analysis.window(path)?,
+        initial,
+        adaptive: settings.adaptive,
+    };
+    run.duration().map_err(|e| match e {
+        geardyn::Error::InvalidInput {
+            field,
+            value,
+            reason,
+            allowed,
+        } => geardyn::Error::in_file(
+            path,
+            geardyn::Error::InvalidInput {
+                field: format!("analysis.{field}"),
+                value,
+                reason,
+                allowed,
+            },
+        ),
+        e => e,
+    })?;
+    Ok(run)
+}
+
 /// Reads a design file (of any schema `T`): its text and its content.
 pub fn read<T: serde::de::DeserializeOwned>(path: &Path) -> geardyn::Result<(String, T)> {
     let text = config::read_text(path)?;
@@ -86,11 +154,69 @@ pub fn load_base(
     let base_text = config::read_text(&base_path)?;
     let mut config = Config::from_toml_str_at(&base_text, &base_path)?;
     for (k, v) in overrides {
+        check_key(path, &format!("overrides.\"{k}\""), k)?;
         config
             .set_key(k, *v)
             .with_context(|| format!("{}: [overrides]", path.display()))?;
     }
     Ok((base_path, base_text, config))
+}
+
+/// The largest design `doe` and `sweep` run without `--max-cases`.
+pub const DEFAULT_MAX_CASES: u64 = 100_000;
+
+/// The number of cases of a full grid of `counts` values per factor,
+/// refused (before any allocation) above `limit`, with the estimate and the
+/// flag that raises it.
+pub fn check_cases(
+    path: &Path,
+    counts: impl IntoIterator<Item = usize>,
+    limit: u64,
+) -> geardyn::Result<u64> {
+    let mut n: u64 = 1;
+    let mut factors = 0u64;
+    for c in counts {
+        n = n.saturating_mul(c as u64);
+        factors += 1;
+    }
+    if n > limit {
+        // Each case holds its levels and a built model while it waits to run.
+        let bytes = n as f64 * (8.0 * factors as f64 + 4096.0);
+        return Err(invalid(
+            path,
+            "--max-cases",
+            n,
+            format!(
+                "the design has {n} cases (about {:.3e} bytes of memory before any runs), \
+                 more than the limit of {limit} cases",
+                bytes
+            ),
+            format!("at most {limit} cases; raise the limit with --max-cases N"),
+        ));
+    }
+    Ok(n)
+}
+
+/// The threads for `jobs` jobs: `requested` (0: every core), at most one per job.
+pub fn threads_for(requested: usize, jobs: usize) -> usize {
+    let t = if requested == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        requested
+    };
+    t.min(jobs.max(1))
+}
+
+/// The contents of every file `config` refers to ([`Config::referenced_files`]),
+/// each after its key: parts of a fingerprint, so that a changed table
+/// changes the design.
+pub fn referenced_contents(config: &Config) -> geardyn::Result<Vec<Vec<u8>>> {
+    let mut parts = Vec::new();
+    for f in config.referenced_files() {
+        parts.push(f.key.as_bytes().to_vec());
+        parts.push(f.contents().map_err(|e| config.input_error(e))?);
+    }
+    Ok(parts)
 }
 
 /// An input error of the design file `path`: the `field` (a key of the
@@ -107,10 +233,10 @@ pub fn invalid(
 
 /// The fingerprint of a design: FNV-1a, a fixed 64-bit hash of its parts
 /// (the texts that define it), the same across runs and builds.
-pub fn fingerprint(parts: &[&str]) -> String {
+pub fn fingerprint<P: AsRef<[u8]>>(parts: &[P]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for p in parts {
-        for b in p.bytes().chain(std::iter::once(0)) {
+        for &b in p.as_ref().iter().chain(std::iter::once(&0)) {
             h ^= b as u64;
             h = h.wrapping_mul(0x0000_0100_0000_01b3);
         }

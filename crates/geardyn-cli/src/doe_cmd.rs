@@ -67,7 +67,16 @@ fn finished(path: &Path, fingerprint: &str, levels: &[f64]) -> Option<serde_json
 }
 
 /// Runs `geardyn doe`.
-pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -> Result<()> {
+///
+/// A design of more than `max_cases` cases is refused before anything is built.
+pub fn run(
+    path: &Path,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+    resume: bool,
+    max_cases: u64,
+) -> Result<()> {
     let (text, doe): (String, DoeConfig) = design::read(path)?;
     if doe.factors.is_empty() {
         return Err(design::invalid(
@@ -91,6 +100,11 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             .into());
         }
     }
+    for (i, f) in doe.factors.iter().enumerate() {
+        for k in &f.keys {
+            design::check_key(path, &format!("factors[{i}].keys"), k)?;
+        }
+    }
     let (_, base_text, base) = design::load_base(path, &doe.base, &doe.overrides)?;
     let factors: Vec<Factor> = doe
         .factors
@@ -100,10 +114,11 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
             levels: f.levels.clone(),
         })
         .collect();
+    design::check_cases(path, factors.iter().map(|f| f.levels.len()), max_cases)?;
     let cases = full_factorial(&factors);
-    let window = doe.analysis.window(path)?;
     // Build and check every case before running any.
     let mut sims = Vec::new();
+    let mut runs: Vec<SpectralRun> = Vec::new();
     for c in &cases {
         let mut config = base.clone();
         for (f, &l) in doe.factors.iter().zip(&c.levels) {
@@ -116,11 +131,17 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         let sim = config
             .simulation()
             .with_context(|| format!("case {}", c.index))?;
+        let run = design::spectral_run(path, &doe.analysis, &sim.settings, sim.initial)
+            .with_context(|| format!("case {}", c.index))?;
         sims.push(sim);
+        runs.push(run);
     }
+    let _lock = crate::output::OutputLock::take(out)?;
     std::fs::create_dir_all(out.join("cases"))
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let fingerprint = design::fingerprint(&[&text, &base_text]);
+    let mut parts = vec![text.as_bytes().to_vec(), base_text.as_bytes().to_vec()];
+    parts.extend(design::referenced_contents(&base)?);
+    let fingerprint = design::fingerprint(&parts);
     let case_file = |c: &Case| out.join("cases").join(format!("case_{:05}.json", c.index));
     let level_values = |c: &Case| -> Vec<f64> {
         factors
@@ -157,18 +178,6 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
     if let Some(b) = &bar {
         b.set_position(n_reused as u64);
     }
-    let runs: Vec<SpectralRun> = sims
-        .iter()
-        .map(|sim| SpectralRun {
-            dt: sim.settings.dt,
-            window_length: doe.analysis.window_s,
-            skip: doe.analysis.skip_s,
-            sample_interval: doe.analysis.sample_interval_s,
-            window,
-            initial: sim.initial,
-            adaptive: sim.settings.adaptive,
-        })
-        .collect();
     // The cases still to run, in groups of up to four consecutive cases with
     // the same run settings, as many groups as threads: a group runs as one
     // batch, whose results equal single runs bit for bit.
@@ -177,6 +186,7 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         .filter(|c| reused[c.index].is_none())
         .map(|c| c.index)
         .collect();
+    let threads = design::threads_for(threads, pending.len());
     let per_group = cases_per_batch(pending.len(), threads);
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for &i in &pending {
@@ -327,12 +337,16 @@ pub fn run(path: &Path, out: &Path, threads: usize, quiet: bool, resume: bool) -
         write_atomic(&out.join("effects.md"), md.as_bytes())?;
     }
     println!(
-        "{} cases ({n_reused} reused from an earlier run, {} computed), {} failed; wrote {}/cases.csv, responses.csv, effects.md, cases/",
+        "{} cases ({n_reused} reused from an earlier run, {} computed), {} failed; wrote {}/cases.csv, responses.csv, {}cases/",
         cases.len(),
         cases.len() - n_reused,
         failed.len(),
-        out.display()
+        out.display(),
+        if failed.is_empty() { "effects.md, " } else { "" }
     );
+    if !failed.is_empty() {
+        eprintln!("no effects.md: the effects need every case");
+    }
     if !md.is_empty() {
         println!("{md}");
     }

@@ -1,6 +1,7 @@
 //! `geardyn`: the command-line interface of the geardyn gear-dynamics library.
 //!
-//! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
+//! Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed,
+//! 130 a run stopped by SIGINT or SIGTERM.
 
 use geardyn_cli::{bench_cmd, doe_cmd, reproduce_cmd, simulate_cmd, stiffness_cmd, sweep_cmd};
 
@@ -47,6 +48,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse a run whose files would take more than this (GB).
+        #[arg(long, default_value_t = 50.0, value_parser = in_range(1e-6, 1e6, "GB"))]
+        max_output_gb: f64,
     },
     /// Run a factorial design of experiments (factors and levels over config keys) in parallel;
     /// writes cases.csv, cases/case_NNNNN.json as each case ends, responses.csv and effects.md.
@@ -56,15 +60,18 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
         /// Reuse the cases an earlier, interrupted run of the same design finished in --out.
         #[arg(long)]
         resume: bool,
+        /// Refuse a design of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
     },
     /// Parameter sweeps: `geardyn sweep SWEEP.toml --out DIR` on all cores here, or
     /// `plan` / `run-case` / `collect` for Slurm job arrays (docs/cluster.md).
@@ -78,15 +85,18 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// Reuse the cases an earlier, interrupted run of the same sweep finished.
         #[arg(long)]
         resume: bool,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Refuse a sweep of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
     },
     /// Measure: ns per Newmark step on the paper's simulation 1 at dt = 1e-9 (paper and
     /// exact forms, with and without unbalance), the cost of recording, the build
@@ -97,12 +107,12 @@ enum Command {
         /// Print one JSON object (keys ns_per_step_paper_form, ns_per_step_exact_form, ...).
         #[arg(long)]
         json: bool,
-        /// Steps per measurement.
-        #[arg(long, default_value_t = 200_000)]
+        /// Steps per measurement (1 to 1e9).
+        #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
         steps: u64,
-        /// Repeats (the median is reported).
-        #[arg(long, default_value_t = 5)]
-        repeats: usize,
+        /// Repeats (the median is reported; 1 to 1000).
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(1..=1000))]
+        repeats: u16,
         /// Also run the paper's reproduction at its fixed dt = 1e-9 s, once on 1
         /// and once on 2 threads (wall time, steps, peak memory of each run;
         /// about 40 s on the 2-core machine of docs/benchmarks.md).
@@ -120,19 +130,23 @@ enum Command {
         law: Law,
         /// Fixed integration step (s), e.g. the paper's 1e-9; default: adaptive steps
         /// with event location (docs/validation/paper.md: the same table as dt = 1e-9).
-        #[arg(long)]
+        /// 1e-12 to 1e-5 s, a whole fraction of the 1e-5 s sample interval.
+        #[arg(long, allow_hyphen_values = true, value_parser = in_range(1e-12, 1e-5, "s"))]
         dt: Option<f64>,
         /// Fixed step 1e-7 s.
         #[arg(long)]
         fast: bool,
-        /// Local error tolerance of the adaptive steps (m).
-        #[arg(long, default_value_t = reproduce_cmd::DEFAULT_TOLERANCE)]
+        /// Local error tolerance of the adaptive steps (m), 1e-15 to 1e-6.
+        #[arg(long, default_value_t = reproduce_cmd::DEFAULT_TOLERANCE,
+              allow_hyphen_values = true, value_parser = in_range(1e-15, 1e-6, "m"))]
         tolerance_m: f64,
-        /// DFT window length (s): 0.125 gives the paper's 8 Hz bins.
-        #[arg(long, default_value_t = 0.125)]
+        /// DFT window length (s): 0.125 gives the paper's 8 Hz bins; 1e-3 to 10.
+        #[arg(long, default_value_t = 0.125, allow_hyphen_values = true,
+              value_parser = in_range(1e-3, 10.0, "s"))]
         window_s: f64,
-        /// Start-up time to skip before the window (s).
-        #[arg(long, default_value_t = 0.0)]
+        /// Start-up time to skip before the window (s), 0 to 10.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true,
+              value_parser = in_range(0.0, 10.0, "s"))]
         skip_s: f64,
         /// Window function.
         #[arg(long, value_enum, default_value_t = WindowArg::Rectangular)]
@@ -140,9 +154,9 @@ enum Command {
         /// Initial condition: static equilibrium under the mean load, or all zero.
         #[arg(long, value_enum, default_value_t = Initial::Static)]
         initial: Initial,
-        /// Threads (0: all cores); results do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
+        /// Threads (0: all cores; at most one per case, and at most 1024); results do not depend on it.
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=1024))]
+        threads: u16,
         /// Write table3.csv, table3_paper_bins.csv, table3.md, figure2.png/.svg, reproduce.json here.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -208,6 +222,9 @@ enum SweepAction {
         /// Cases per array task.
         #[arg(long, default_value_t = 1)]
         chunk: usize,
+        /// Refuse a sweep of more cases than this.
+        #[arg(long, default_value_t = doe_cases_default())]
+        max_cases: u64,
         #[command(flatten)]
         slurm: SlurmArgs,
     },
@@ -267,6 +284,29 @@ enum WindowArg {
     FlatTop,
 }
 
+/// A value parser of a finite number from `lo` to `hi` (in `unit`): the
+/// message of a bad value names the range, and clap names the flag.
+fn in_range(lo: f64, hi: f64, unit: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |text: &str| {
+        let x: f64 = text
+            .trim()
+            .parse()
+            .map_err(|_| format!("not a number; allowed: {lo:e} to {hi:e} {unit}"))?;
+        if x.is_finite() && (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(format!(
+                "out of range; allowed: finite values from {lo:e} to {hi:e} {unit}"
+            ))
+        }
+    }
+}
+
+/// The default of `--max-cases`.
+const fn doe_cases_default() -> u64 {
+    geardyn_cli::design::DEFAULT_MAX_CASES
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -286,6 +326,7 @@ fn main() -> ExitCode {
         }
         eprintln!("error: internal error in geardyn (please report it with the input that caused it): {info}");
     }));
+    geardyn_cli::output::catch_signals();
     let outcome = std::panic::catch_unwind(move || dispatch(cli.command));
     let result = match outcome {
         Ok(r) => r,
@@ -304,6 +345,11 @@ fn main() -> ExitCode {
 /// for a run that failed or anything else.
 fn exit_code(e: &anyhow::Error) -> u8 {
     use geardyn::Error;
+    if e.downcast_ref::<geardyn_cli::output::Interrupted>()
+        .is_some()
+    {
+        return 130;
+    }
     match e.chain().find_map(|c| c.downcast_ref::<Error>()) {
         Some(
             Error::InvalidInput { .. }
@@ -323,22 +369,27 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             out,
             term_study,
         } => stiffness_cmd::run(&config, json, out.as_deref(), term_study),
-        Command::Simulate { config, out, quiet } => simulate_cmd::run(&config, &out, quiet),
+        Command::Simulate {
+            config,
+            out,
+            quiet,
+            max_output_gb,
+        } => simulate_cmd::run(&config, &out, quiet, max_output_gb),
         Command::Bench {
             json,
             steps,
             repeats,
             paper_dt,
-        } => bench_cmd::run(json, steps, repeats, paper_dt),
-        Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, slurm }), .. } => {
-            sweep_cmd::plan(&config, &out, chunk, &slurm.options())
+        } => bench_cmd::run(json, steps, repeats.into(), paper_dt),
+        Command::Sweep { action: Some(SweepAction::Plan { config, out, chunk, max_cases, slurm }), .. } => {
+            sweep_cmd::plan(&config, &out, chunk, &slurm.options(), max_cases)
         }
         Command::Sweep { action: Some(SweepAction::RunCase { dir, case }), .. } => sweep_cmd::run_case(&dir, case),
         Command::Sweep { action: Some(SweepAction::Collect { dir, resubmit, slurm }), .. } => {
             sweep_cmd::collect(&dir, resubmit.then(|| slurm.options()).as_ref())
         }
-        Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet } => {
-            sweep_cmd::run_local(&c, &o, threads, resume, quiet)
+        Command::Sweep { action: None, config: Some(c), out: Some(o), threads, resume, quiet, max_cases } => {
+            sweep_cmd::run_local(&c, &o, threads.into(), resume, quiet, max_cases)
         }
         Command::Sweep { action: None, .. } => Cli::command()
             .error(
@@ -352,7 +403,8 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             threads,
             quiet,
             resume,
-        } => doe_cmd::run(&config, &out, threads, quiet, resume),
+            max_cases,
+        } => doe_cmd::run(&config, &out, threads.into(), quiet, resume, max_cases),
         Command::Reproduce {
             target: Target::Paper,
             law,
@@ -388,7 +440,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
                 Initial::Static => geardyn::integrate::InitialCondition::StaticEquilibrium,
                 Initial::Zero => geardyn::integrate::InitialCondition::Zero,
             },
-            threads,
+            threads: threads.into(),
             out,
             json,
             quiet,

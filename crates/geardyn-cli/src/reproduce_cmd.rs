@@ -201,6 +201,26 @@ pub fn run(a: &Args) -> Result<()> {
             ..SpectralRun::default()
         },
     };
+    // The settings, checked before any work, named by their flags.
+    opts.run.duration().map_err(|e| match e {
+        geardyn::Error::InvalidInput {
+            field,
+            value,
+            reason,
+            allowed,
+        } => geardyn::Error::InvalidInput {
+            field: match field.as_str() {
+                "sample_interval_s" => "--dt (with the 1e-5 s sample interval)".into(),
+                "window_s" => "--window-s".into(),
+                "skip_s" => "--skip-s".into(),
+                _ => field,
+            },
+            value,
+            reason,
+            allowed,
+        },
+        e => e,
+    })?;
     let bar = (!a.quiet).then(|| {
         let b = indicatif::ProgressBar::new(8);
         b.set_style(
@@ -218,24 +238,35 @@ pub fn run(a: &Args) -> Result<()> {
         b
     });
     let saved = Mutex::new(());
+    let _lock = a
+        .out
+        .as_deref()
+        .map(crate::output::OutputLock::take)
+        .transpose()?;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir.join("cases"))?;
+        std::fs::create_dir_all(dir.join("cases"))
+            .with_context(|| format!("cannot create {}", dir.join("cases").display()))?;
     }
     let clock = std::time::Instant::now();
-    let results = reproduce(&opts, a.threads, &[4], |sim, r| {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-        // Save each case as soon as it is done.
-        if let (Some(dir), Ok(res)) = (&a.out, r) {
-            let _guard = saved.lock();
-            let v = case_json(res);
-            let _ = write_atomic(
-                &dir.join("cases").join(format!("sim{sim}.json")),
-                v.to_string().as_bytes(),
-            );
-        }
-    });
+    let results = reproduce(
+        &opts,
+        crate::design::threads_for(a.threads, 8),
+        &[4],
+        |sim, r| {
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            // Save each case as soon as it is done.
+            if let (Some(dir), Ok(res)) = (&a.out, r) {
+                let _guard = saved.lock();
+                let v = case_json(res);
+                let _ = write_atomic(
+                    &dir.join("cases").join(format!("sim{sim}.json")),
+                    v.to_string().as_bytes(),
+                );
+            }
+        },
+    );
     let wall = clock.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();

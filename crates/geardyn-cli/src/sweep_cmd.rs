@@ -157,7 +157,8 @@ fn values_of(p: &ParameterConfig, i: usize, path: &Path) -> geardyn::Result<Vec<
 }
 
 /// Reads a sweep file and lays out its cases (and checks every case config).
-pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
+/// A grid of more than `max_cases` cases is refused before it is laid out.
+pub fn make_plan(path: &Path, chunk: usize, max_cases: u64) -> Result<Plan> {
     let (text, sw): (String, SweepConfig) = design::read(path)?;
     if sw.parameters.is_empty() {
         return Err(design::invalid(
@@ -172,6 +173,11 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     if chunk == 0 {
         return Err(geardyn::Error::invalid("--chunk", 0, "no case per task", ">= 1").into());
     }
+    for (i, p) in sw.parameters.iter().enumerate() {
+        for k in &p.keys {
+            design::check_key(path, &format!("parameters[{i}].keys"), k)?;
+        }
+    }
     let (base_path, base_text, base) = design::load_base(path, &sw.base, &sw.overrides)?;
     sw.analysis.window(path)?;
     let values: Vec<Vec<f64>> = sw
@@ -182,6 +188,7 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
         .collect::<geardyn::Result<_>>()?;
     let cases: Vec<Vec<f64>> = match sw.sampling {
         None => {
+            design::check_cases(path, values.iter().map(Vec::len), max_cases)?;
             let factors: Vec<Factor> = sw
                 .parameters
                 .iter()
@@ -197,6 +204,7 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
                 .collect()
         }
         Some(s) => {
+            design::check_cases(path, [s.samples], max_cases)?;
             if s.samples == 0 || s.samples > 10_000_000 {
                 return Err(design::invalid(
                     path,
@@ -234,10 +242,26 @@ pub fn make_plan(path: &Path, chunk: usize) -> Result<Plan> {
     let base_toml = base.to_toml()?;
     // Check every case before anything runs.
     for (i, c) in cases.iter().enumerate() {
-        case_config(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+        let config =
+            case_config(&base_toml, &base_path, &keys, c).with_context(|| format!("case {i}"))?;
+        // The run settings (cheap; the model is built when the case runs).
+        let settings = config.settings().with_context(|| format!("case {i}"))?;
+        let initial = config
+            .initial_condition()
+            .with_context(|| format!("case {i}"))?;
+        design::spectral_run(path, &sw.analysis, &settings, initial)
+            .with_context(|| format!("case {i}"))?;
     }
     Ok(Plan {
-        design: design::fingerprint(&[&text, &base_text, &chunk.to_string()]),
+        design: {
+            let mut parts = vec![
+                text.as_bytes().to_vec(),
+                base_text.as_bytes().to_vec(),
+                chunk.to_string().into_bytes(),
+            ];
+            parts.extend(design::referenced_contents(&base)?);
+            design::fingerprint(&parts)
+        },
         names: sw.parameters.iter().map(|p| p.name.clone()).collect(),
         keys,
         cases,
@@ -385,7 +409,20 @@ fn read_plan(dir: &Path) -> Result<Plan> {
             },
         )
     })?;
-    Ok(serde_json::from_str(&text)?)
+    serde_json::from_str(&text).map_err(|e| {
+        geardyn::Error::in_file(
+            &p,
+            geardyn::Error::Schema {
+                line: Some(e.line()),
+                key: None,
+                suggestion: None,
+                message: format!(
+                    "not a sweep plan ({e}); write it again with `geardyn sweep plan`"
+                ),
+            },
+        )
+        .into()
+    })
 }
 
 /// Number of array tasks of a plan.
@@ -440,8 +477,9 @@ fn sbatch(dir: &Path, plan: &Plan, o: &SlurmOptions, array: &str) -> String {
 }
 
 /// `geardyn sweep plan`.
-pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions) -> Result<()> {
-    let p = make_plan(path, chunk)?;
+pub fn plan(path: &Path, dir: &Path, chunk: usize, o: &SlurmOptions, max_cases: u64) -> Result<()> {
+    let p = make_plan(path, chunk, max_cases)?;
+    let _lock = crate::output::OutputLock::take(dir)?;
     write_plan(dir, &p)?;
     std::fs::create_dir_all(dir.join("logs"))?;
     let n = tasks(&p);
@@ -480,8 +518,15 @@ pub fn run_case(dir: &Path, task: usize) -> Result<()> {
 }
 
 /// `geardyn sweep` on this machine: plan, every case on `threads` threads, collect.
-pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: bool) -> Result<()> {
-    let p = make_plan(path, 1)?;
+pub fn run_local(
+    path: &Path,
+    dir: &Path,
+    threads: usize,
+    resume: bool,
+    quiet: bool,
+    max_cases: u64,
+) -> Result<()> {
+    let p = make_plan(path, 1, max_cases)?;
     if resume {
         if let Ok(old) = read_plan(dir) {
             if old.design != p.design {
@@ -495,6 +540,7 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
             }
         }
     }
+    let _lock = crate::output::OutputLock::take(dir)?;
     write_plan(dir, &p)?;
     let todo: Vec<Case> = (0..p.cases.len())
         .filter(|&i| !(resume && is_finished(dir, &p, i)))
@@ -510,6 +556,7 @@ pub fn run_local(path: &Path, dir: &Path, threads: usize, resume: bool, quiet: b
     }
     let clock = std::time::Instant::now();
     // Groups of up to four cases, as many groups as threads.
+    let threads = design::threads_for(threads, todo.len().div_ceil(4));
     let per_group = cases_per_batch(todo.len(), threads);
     let groups: Vec<Vec<usize>> = todo
         .chunks(per_group)
@@ -632,7 +679,7 @@ pub fn collect(dir: &Path, resubmit: Option<&SlurmOptions>) -> Result<()> {
         dir.display()
     );
     for f in &failed {
-        println!("  failed {f}");
+        eprintln!("  failed {f}");
     }
     if !missing.is_empty() {
         println!("  missing cases: {}", compact(&missing));
