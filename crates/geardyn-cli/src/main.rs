@@ -51,6 +51,10 @@ enum Command {
         /// Refuse a run whose files would take more than this (GB).
         #[arg(long, default_value_t = 50.0, value_parser = in_range(1e-6, 1e6, "GB"))]
         max_output_gb: f64,
+        /// Result files: `npz` (response.csv and response.npz) or `hdf5` (also
+        /// response.h5, for h5py and MATLAB).
+        #[arg(long, value_enum, default_value_t = simulate_cmd::Format::Npz)]
+        format: simulate_cmd::Format,
     },
     /// Run a factorial design of experiments (factors and levels over config keys) in parallel;
     /// writes cases.csv, cases/case_NNNNN.json as each case ends, responses.csv and effects.md.
@@ -374,7 +378,8 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
             out,
             quiet,
             max_output_gb,
-        } => simulate_cmd::run(&config, &out, quiet, max_output_gb),
+            format,
+        } => simulate_cmd::run(&config, &out, quiet, max_output_gb, format),
         Command::Bench {
             json,
             steps,

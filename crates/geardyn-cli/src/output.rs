@@ -200,9 +200,22 @@ pub struct FileSink {
     /// Rows in which the flanks touch but the law's force pulls ([`geardyn::model::MeshState::tensile`]).
     tensile: u64,
     progress: Option<indicatif::ProgressBar>,
+    /// The channels' values kept in memory as well (for an HDF5 copy), when asked.
+    columns: Option<Vec<Vec<f64>>>,
 }
 
 impl FileSink {
+    /// Also keeps every channel's values in memory ([`FileSink::take_columns`]).
+    pub fn keep_columns(&mut self) {
+        self.columns = Some(vec![Vec::new(); Record::CHANNELS.len()]);
+    }
+
+    /// The channels' values kept since [`FileSink::keep_columns`], in the order
+    /// of [`Record::CHANNELS`].
+    pub fn take_columns(&mut self) -> Option<Vec<Vec<f64>>> {
+        self.columns.take()
+    }
+
     /// Opens the temporary files in `dir`.
     pub fn create(dir: &Path, progress: Option<indicatif::ProgressBar>) -> Result<Self> {
         std::fs::create_dir_all(dir)
@@ -233,6 +246,7 @@ impl FileSink {
             rows: 0,
             tensile: 0,
             progress,
+            columns: None,
         })
     }
 
@@ -243,6 +257,11 @@ impl FileSink {
 
     fn write(&mut self, r: &Record) -> std::io::Result<()> {
         let v = r.values();
+        if let Some(c) = &mut self.columns {
+            for (col, x) in c.iter_mut().zip(v) {
+                col.push(x);
+            }
+        }
         let mut line = String::with_capacity(400);
         for (i, x) in v.iter().enumerate() {
             if i > 0 {

@@ -13,9 +13,21 @@ use std::path::Path;
 /// Bytes of output per recorded row: CSV text, the NPY files and their NPZ copy.
 const BYTES_PER_ROW: f64 = 20.0 * (20.0 + 8.0 + 8.0);
 
+/// The result files of `geardyn simulate` besides `run.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Format {
+    /// `response.csv` and `response.npz`.
+    #[default]
+    Npz,
+    /// Those and `response.h5`: one dataset per channel with a `units`
+    /// attribute, the time `t_s` as their dimension scale, the configuration's
+    /// text and `run.json` as root attributes (h5py, MATLAB's `h5read`).
+    Hdf5,
+}
+
 /// Runs `geardyn simulate`; a run whose files would exceed `max_output_gb`
 /// (GB) is refused before it starts.
-pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<()> {
+pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64, format: Format) -> Result<()> {
     let config = Config::load(path)?;
     let sim = config.simulation()?;
     let model = &sim.model;
@@ -59,7 +71,7 @@ pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<(
     };
     let _lock = OutputLock::take(out)?;
     // Nothing of an earlier run in the folder may look like this run's.
-    for name in ["response.csv", "response.npz"] {
+    for name in ["response.csv", "response.npz", "response.h5"] {
         let p = out.join(name);
         if p.exists() {
             std::fs::remove_file(&p)
@@ -77,11 +89,15 @@ pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<(
     )?;
     stop_gracefully();
     let mut sink = FileSink::create(out, bar.clone())?;
+    if format == Format::Hdf5 {
+        sink.keep_columns();
+    }
     let result = simulate(model, s, &sim.initial, &mut sink);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     let tensile_share = sink.tensile_share();
+    let columns = sink.take_columns();
     let rows = sink.finish()?;
     // Linear modes about the static state with the mean mesh stiffness at its
     // loaded centre distance (the full non-symmetric eigenproblem).
@@ -133,10 +149,18 @@ pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<(
             info["error"] = json!(config.input_error(e.clone()).to_string());
         }
     }
-    write_atomic(
-        &out.join("run.json"),
-        serde_json::to_string_pretty(&info)?.as_bytes(),
-    )?;
+    let run_json = serde_json::to_string_pretty(&info)?;
+    if let Some(columns) = columns {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let channels: Vec<(&str, &[f64])> = channel_names()
+            .into_iter()
+            .zip(&columns)
+            .map(|(n, c)| (n, c.as_slice()))
+            .collect();
+        geardyn_h5::write_response(out.join("response.h5"), &channels, &text, &run_json)?;
+    }
+    write_atomic(&out.join("run.json"), run_json.as_bytes())?;
     match result {
         Ok(st) => {
             println!(
@@ -148,8 +172,13 @@ pub fn run(path: &Path, out: &Path, quiet: bool, max_output_gb: f64) -> Result<(
                 st.newton_iterations,
                 st.contact_losses
             );
+            let h5 = if format == Format::Hdf5 {
+                format!(", {}/response.h5", out.display())
+            } else {
+                String::new()
+            };
             println!(
-                "  wrote {rows} rows to {0}/response.csv, {0}/response.npz, and {0}/run.json",
+                "  wrote {rows} rows to {0}/response.csv, {0}/response.npz{h5}, and {0}/run.json",
                 out.display()
             );
             Ok(())

@@ -726,3 +726,31 @@ fn bench_json_has_the_step_costs() {
     // Without --paper-dt the fixed-step reproduction is not run.
     assert!(v.get("reproduce_paper_dt_1e-9").is_none());
 }
+
+/// `simulate --format hdf5` adds `response.h5` beside the CSV and NPZ files: an
+/// HDF5 file (its signature) holding every channel's name, with its units.
+#[test]
+fn simulate_writes_hdf5_on_request() {
+    let dir = tmp("simulate_hdf5");
+    let text = std::fs::read_to_string(repo_root().join("examples/paper/sim1.toml"))
+        .unwrap()
+        .replace("dt_s = 1.0e-9", "dt_s = 1.0e-7")
+        .replace("duration_s = 0.125", "duration_s = 0.001");
+    let cfg = dir.join("short.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let out = dir.join("out");
+    let (c, o_) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+    let o = geardyn(&["simulate", c, "--out", o_, "--quiet", "--format", "hdf5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let h5 = std::fs::read(out.join("response.h5")).unwrap();
+    assert_eq!(&h5[..8], b"\x89HDF\r\n\x1a\n");
+    for name in geardyn::integrate::Record::CHANNELS {
+        let found = h5.windows(name.len()).any(|w| w == name.as_bytes());
+        assert!(found, "{name} is not in response.h5");
+    }
+    assert!(out.join("response.npz").exists() && out.join("response.csv").exists());
+    // Without the flag there is none, and an earlier one is removed.
+    let o = geardyn(&["simulate", c, "--out", o_, "--quiet"]);
+    assert!(o.status.success());
+    assert!(!out.join("response.h5").exists());
+}
