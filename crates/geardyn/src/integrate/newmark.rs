@@ -90,33 +90,12 @@ pub(crate) fn predict<L: Lane, A: MulAdd>(
     }
 }
 
-/// The correction x of a_{n+1} carried into the iterate, in the lanes of
-/// `active`: u += c_k x, v += c_g x, a = `a_from` + x (`a_from` is the
-/// iterate's a_{n+1}, or a_n on the first iteration, whose iterate is the
-/// predictor's).
+/// The correction x of a_{n+1} carried into one component of the iterate:
+/// (u + c_k x, v + c_g x, a + x), with `ck` = c_k and `cg` = c_g. On the first
+/// iteration, whose iterate is the predictor's, `a` is a_n.
 #[inline(always)]
-pub(crate) fn correct<L: Lane, A: MulAdd>(
-    s: &Scheme,
-    active: Option<L::M>,
-    i: usize,
-    x: L,
-    a_from: L,
-    [u1, v1, a1]: [&mut [L; NDOF]; 3],
-) {
-    let (ck, cg) = (L::splat(s.ck), L::splat(s.cg));
-    let (u, v, a) = (
-        L::fma::<A>(ck, x, u1[i]),
-        L::fma::<A>(cg, x, v1[i]),
-        a_from + x,
-    );
-    match active {
-        None => (u1[i], v1[i], a1[i]) = (u, v, a),
-        Some(m) => {
-            u1[i] = L::select(m, u, u1[i]);
-            v1[i] = L::select(m, v, v1[i]);
-            a1[i] = L::select(m, a, a1[i]);
-        }
-    }
+pub(crate) fn correct<L: Lane, A: MulAdd>(ck: L, cg: L, x: L, (u, v, a): (L, L, L)) -> (L, L, L) {
+    (L::fma::<A>(ck, x, u), L::fma::<A>(cg, x, v), a + x)
 }
 
 /// 1 / (d_th - pp^2 / d_x - qq^2 / d_y): the inverse Schur complement of a
@@ -246,7 +225,8 @@ mod tests {
         predict::<f64, Separate>(&s, [&u, &v, &a], &mut u1, &mut v1);
         let x = [1.0, -1.0, 2.0, -2.0, 3.0, -3.0];
         for i in 0..NDOF {
-            correct::<f64, Separate>(&s, None, i, x[i], a[i], [&mut u1, &mut v1, &mut a1]);
+            (u1[i], v1[i], a1[i]) =
+                correct::<f64, Separate>(s.ck, s.cg, x[i], (u1[i], v1[i], a[i]));
         }
         for i in 0..NDOF {
             let (dt, b, g) = (s.dt, s.beta, s.gamma);

@@ -133,16 +133,9 @@ impl<'a> Stepper<'a> {
                     state: *u,
                 });
             }
-            let from = a1;
             for i in 0..NDOF {
-                newmark::correct::<f64, Separate>(
-                    &s,
-                    None,
-                    i,
-                    delta[i],
-                    from[i],
-                    [&mut u1, &mut v1, &mut a1],
-                );
+                (u1[i], v1[i], a1[i]) =
+                    newmark::correct::<f64, Separate>(s.ck, s.cg, delta[i], (u1[i], v1[i], a1[i]));
             }
             if newmark::converged(&delta, &x_weights) {
                 break;
@@ -241,7 +234,7 @@ impl<'a> Stepper<'a> {
         // A^-1 b gear by gear: the arrow block, with couplings (pp, qq) =
         // (1 - a_m) m e (-sin, cos) of the gear's angle (zero without unbalance).
         let mut blocks = [((0.0, 0.0), (0.0, 0.0), 0.0); 2];
-        for k in 0..2 {
+        for k in (0..2).filter(|_| me != [0.0; 2]) {
             let o = 3 * k;
             let pq = if me[k] != 0.0 {
                 let th = p.speeds[k] * t + u[o + 2] + p.unbalance[k].phase;

@@ -524,10 +524,11 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         scratch: &mut Scratch<L>,
         m: u64,
     ) -> LaneStep<L> {
-        let s = self.scheme;
+        let s = &self.scheme;
+        let (ck, cg) = (L::splat(s.ck), L::splat(s.cg));
         let [u, v, a] = start;
         let [u1, v1, a1] = new;
-        newmark::predict::<L, A>(&s, [u, v, a], u1, v1);
+        newmark::predict::<L, A>(s, [u, v, a], u1, v1);
         let mut active = L::M::yes();
         let mut done = L::M::no();
         let mut iters = [0u32; 4];
@@ -538,7 +539,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         for i in 0..NDOF {
             let x = newmark::correction::<L, A>(it.lambda, scratch.p[i], scratch.ag[i]);
             converged = converged.and(newmark::within(x, self.p.x_weights[i]));
-            newmark::correct::<L, A>(&s, None, i, x, a[i], [&mut *u1, &mut *v1, &mut *a1]);
+            (u1[i], v1[i], a1[i]) = newmark::correct::<L, A>(ck, cg, x, (u1[i], v1[i], a[i]));
         }
         // The common step of a batch: every lane converged in the kernel at
         // once. (A single run goes on to the loop below: its own early exit
@@ -564,9 +565,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
                 for i in 0..NDOF {
                     let x = newmark::correction::<L, A>(it.lambda, scratch.p[i], scratch.ag[i]);
                     converged = converged.and(newmark::within(x, self.p.x_weights[i]));
-                    let from = a1[i];
-                    let iterate = [&mut *u1, &mut *v1, &mut *a1];
-                    newmark::correct::<L, A>(&s, Some(active), i, x, from, iterate);
+                    let (u, v, a) = newmark::correct::<L, A>(ck, cg, x, (u1[i], v1[i], a1[i]));
+                    u1[i] = L::select(active, u, u1[i]);
+                    v1[i] = L::select(active, v, v1[i]);
+                    a1[i] = L::select(active, a, a1[i]);
                 }
                 drive = active.pick(it.drive, drive);
                 h = L::select(active, it.h, h);
