@@ -179,17 +179,7 @@ impl Config {
             )));
         };
         let value = to_value(d.as_any(), "")?;
-        let text = toml::to_string(&value).map_err(|e| {
-            to_py(
-                py,
-                &Error::Schema {
-                    line: None,
-                    key: None,
-                    suggestion: None,
-                    message: format!("cannot be written as TOML: {e}"),
-                },
-            )
-        })?;
+        let text = toml::to_string(&value).map_err(|e| not_toml(py, e))?;
         let parsed = match path {
             Some(p) => LibConfig::from_toml_str_at(&text, p),
             None => LibConfig::from_toml_str(&text),
@@ -200,17 +190,7 @@ impl Config {
     /// The configuration as a dict of sections, every key with a default
     /// written out; `Config.from_dict` of it gives an equal configuration.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = Value::try_from(&self.inner).map_err(|e| {
-            to_py(
-                py,
-                &Error::Schema {
-                    line: None,
-                    key: None,
-                    suggestion: None,
-                    message: format!("cannot be written as TOML: {e}"),
-                },
-            )
-        })?;
+        let v = Value::try_from(&self.inner).map_err(|e| not_toml(py, e))?;
         from_value(py, &v)
     }
 
@@ -299,4 +279,17 @@ impl Config {
         let restore = slf.get_type().getattr("from_toml")?;
         Ok((restore, (text, this.path())))
     }
+}
+
+/// The error of a value that cannot be written as TOML.
+fn not_toml(py: Python<'_>, e: impl std::fmt::Display) -> PyErr {
+    to_py(
+        py,
+        &Error::Schema {
+            line: None,
+            key: None,
+            suggestion: None,
+            message: format!("cannot be written as TOML: {e}"),
+        },
+    )
 }
