@@ -36,14 +36,14 @@ pub(super) struct Stepper<'a> {
     /// Newton's tolerance on the weighted change of the displacements (m).
     pub(super) tol: f64,
     pub(super) max_iter: u32,
-    /// [`Stepper::scheme`] of the run's fixed step, which most steps take.
-    fixed: Option<(Scheme, Vec6)>,
+    /// `weights` / `tol` (1/m): times c_k, the convergence weights of a step.
+    weights_per_tol: Vec6,
 }
 
 impl<'a> Stepper<'a> {
     pub(super) fn new(model: &'a GearPairModel, settings: &Settings) -> Self {
         let (ks, cs) = model.support_matrices();
-        let mut stepper = Stepper {
+        Stepper {
             model,
             method: settings.method,
             beta: settings.method.coefficients().3,
@@ -53,16 +53,8 @@ impl<'a> Stepper<'a> {
             weights: rotation_weights(model),
             tol: settings.newton_tolerance,
             max_iter: settings.max_newton_iterations,
-            fixed: None,
-        };
-        stepper.fixed = Some(stepper.scheme(settings.dt));
-        stepper
-    }
-
-    /// The scheme's constants for steps of `dt` and the convergence weights.
-    fn scheme(&self, dt: f64) -> (Scheme, Vec6) {
-        let s = Scheme::new(&self.method, dt);
-        (s, s.convergence_weights(&self.weights, self.tol))
+            weights_per_tol: rotation_weights(model).map(|w| w / settings.newton_tolerance),
+        }
     }
 
     /// Acceleration from M a = -f(u, v, t).
@@ -91,10 +83,9 @@ impl<'a> Stepper<'a> {
         [u, v, a]: [&Vec6; 3],
         step: u64,
     ) -> Result<Step> {
-        let (s, x_weights) = match self.fixed {
-            Some((s, w)) if s.dt == dt => (s, w),
-            _ => self.scheme(dt),
-        };
+        let s = Scheme::new(&self.method, dt);
+        // |x_i| c_k w_i <= tol as |x_i| x_weights_i <= 1, without a division.
+        let x_weights = self.weights_per_tol.map(|w| w * s.ck);
         let (am, af) = (s.am, s.af);
         let (cm, cf) = (1.0 - am, 1.0 - af);
         let tf = t0 + cf * dt;
