@@ -1,5 +1,7 @@
 //! Verification of the 6-DOF dynamics and its integrators against exact answers.
 
+mod common;
+use common::crossings;
 use geardyn::integrate::*;
 use geardyn::model::*;
 use geardyn::presets::paper_system;
@@ -94,17 +96,6 @@ fn unbalanced_torques_have_no_equilibrium() {
     p.load_torque *= 1.01;
     let e = static_equilibrium(&model(p)).unwrap_err();
     assert_eq!(e.field(), Some("load_torque"));
-}
-
-/// Zero crossings of a sampled signal, linearly interpolated.
-fn crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
-    let mut out = Vec::new();
-    for i in 1..x.len() {
-        if x[i - 1] < 0.0 && x[i] >= 0.0 {
-            out.push(t[i - 1] + (t[i] - t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]));
-        }
-    }
-    out
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! in both forms of the mesh law (the paper form's stiffness matrix is not
 //! symmetric), and the eigensolver on systems with known answers.
 
+mod common;
+use common::crossings;
 use geardyn::analysis::paper::{natural_frequencies, natural_modes};
 use geardyn::analysis::spectrum::{amplitude_spectrum, Window};
 use geardyn::integrate::*;
@@ -37,17 +39,6 @@ fn loaded_mean_stiffness(sim: usize, law: MeshLaw) -> f64 {
     let u0 = static_equilibrium(&m).unwrap();
     let d = m.mesh_state(0.0, &u0, &[0.0; 6], None).centre_distance;
     m.params.stiffness.extremes(d, 4096).2
-}
-
-/// Zero crossings (upward) of a sampled signal, linearly interpolated.
-fn crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
-    let mut out = Vec::new();
-    for i in 1..x.len() {
-        if x[i - 1] < 0.0 && x[i] >= 0.0 {
-            out.push(t[i - 1] + (t[i] - t[i - 1]) * (-x[i - 1]) / (x[i] - x[i - 1]));
-        }
-    }
-    out
 }
 
 #[test]
