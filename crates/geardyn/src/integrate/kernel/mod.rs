@@ -104,7 +104,7 @@ use drive::Track;
 use engine::Engine;
 use lookup::{PemLookup, ToothLookup};
 use rotors::Rotor;
-use surrogate::{fit_geometry, Shape, Taylor};
+use surrogate::{Fits, Shape, Taylor};
 pub use surrogate::{LocalGeometry, GEO_DEGREE, GEO_HALF_WIDTH};
 
 /// The coast flanks must stay this far apart (m) for the kernel to take a step.
@@ -155,6 +155,8 @@ pub(super) struct Sim<'a> {
     /// Per gear, whether [`Constants::schur_const`] holds its Schur complement.
     schur_is_const: [bool; 2],
     shape: Shape,
+    /// The fits of the local geometry made so far.
+    fits: Fits,
     geo: LocalGeometry,
     /// The Taylor polynomials of `geo` that the loop evaluates.
     taylor: Taylor,
@@ -242,7 +244,8 @@ impl<'a> Sim<'a> {
         let ey = (start[4] - start[1]) / d0;
         let ok = ex.is_finite() && ey.is_finite() && ex.abs() < 0.25 && ey.abs() < 0.25;
         let (ex, ey) = if ok { (ex, ey) } else { (0.0, 0.0) };
-        let geo = fit_geometry(&shape, paper, p.half_backlash, ex, ey);
+        let mut fits = Fits::default();
+        let geo = fits.about(&shape, paper, p.half_backlash, ex, ey);
         let taylor = geo.taylor(ex, ey)?;
         let f = model.mesh_damping_factor();
         let c = Constants {
@@ -273,6 +276,7 @@ impl<'a> Sim<'a> {
             c,
             schur_is_const,
             shape,
+            fits,
             geo,
             taylor,
             cubic_mode: false,
@@ -327,7 +331,7 @@ impl<'a> Sim<'a> {
             return false;
         }
         let refit = |k: &mut Self| {
-            k.geo = fit_geometry(&k.shape, k.paper, k.c.half_backlash, ex, ey);
+            k.geo = k.fits.about(&k.shape, k.paper, k.c.half_backlash, ex, ey);
         };
         if self.cubic_mode {
             refit(self);

@@ -3,6 +3,8 @@
 //! displacement (e_x, e_y), fitted at Chebyshev nodes ([`LocalGeometry`]), and
 //! their Taylor polynomials that a step evaluates ([`Taylor`]).
 
+use std::collections::HashMap;
+
 use crate::fastmath::MulAdd;
 use crate::integrate::lane::Lane;
 
@@ -111,14 +113,22 @@ impl LocalGeometry {
         // values[j][i][q] at (ex_c + hw z_i, ey_c + hw z_j).
         let values: [[[f64; NQ]; NODES]; NODES] =
             std::array::from_fn(|j| std::array::from_fn(|i| f(ex_c + hw * z[i], ey_c + hw * z[j])));
+        // The interpolation is linear in the values: the monomial
+        // coefficients of the node values v are sum_i v_i basis[i], with
+        // basis[i] those of the i-th unit vector.
+        let basis: [[f64; NODES]; NODES] = std::array::from_fn(|i| {
+            chebyshev_monomials(&std::array::from_fn(|j| if i == j { 1.0 } else { 0.0 }))
+        });
+        let monomials = |v: [f64; NODES]| -> [f64; NODES] {
+            std::array::from_fn(|k| (0..NODES).map(|i| v[i] * basis[i][k]).sum())
+        };
         let mut c = [[[0.0; NQ]; NODES]; NODES];
         for q in 0..NQ {
             // Along x for each y node: mx[j][k], then along y for each k.
-            let mx: [[f64; NODES]; NODES] = std::array::from_fn(|j| {
-                chebyshev_monomials(&std::array::from_fn(|i| values[j][i][q]))
-            });
+            let mx: [[f64; NODES]; NODES] =
+                std::array::from_fn(|j| monomials(std::array::from_fn(|i| values[j][i][q])));
             for k in 0..NODES {
-                let my = chebyshev_monomials(&std::array::from_fn(|j| mx[j][k]));
+                let my = monomials(std::array::from_fn(|j| mx[j][k]));
                 for (l, m) in my.iter().enumerate() {
                     if k + l <= GEO_DEGREE {
                         c[l][k][q] = m / hw.powi((k + l) as i32);
@@ -437,4 +447,57 @@ pub(super) fn fit_geometry(shape: &Shape, paper: bool, hb: f64, ex: f64, ey: f64
         ex,
         ey,
     )
+}
+
+/// The most fits a simulation keeps ([`Fits`]): about 4 MB. A state that
+/// wanders over more squares than that starts the collection again.
+pub(super) const FITS_KEPT: usize = 4096;
+
+/// A simulation's fits of its local geometry, each about a node of the grid
+/// of spacing [`GEO_HALF_WIDTH`] in (e_x, e_y): a state is fitted about the
+/// node nearest it (at most half the square's half width away, so that the
+/// state can move at least that far before it leaves the square, and a
+/// Taylor polynomial about it lies inside the square), and a state that comes
+/// back near a node it has visited takes the fit made there instead of 16
+/// evaluations of the functions. A vibrating pair's centres sweep the same
+/// few squares again and again: on the paper's run-up (dt = 1e-7) the state
+/// leaves its square every few hundred steps, and almost every time for a
+/// square it has been in before. The fit about a node depends on the node
+/// alone, so which fits a lane of a batch uses depends on its own states
+/// alone, as a single run's.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Fits {
+    kept: HashMap<(i64, i64), LocalGeometry>,
+}
+
+impl Fits {
+    /// The fit of `shape` (paper or exact form, half backlash `hb`) about
+    /// the node nearest (ex, ey), which must be finite and within the
+    /// geometry's range (|e| < 1/4): the kept one, or a new one kept.
+    pub(super) fn about(
+        &mut self,
+        shape: &Shape,
+        paper: bool,
+        hb: f64,
+        ex: f64,
+        ey: f64,
+    ) -> LocalGeometry {
+        let s = GEO_HALF_WIDTH;
+        let node = ((ex / s).round() as i64, (ey / s).round() as i64);
+        if let Some(g) = self.kept.get(&node) {
+            return *g;
+        }
+        if self.kept.len() >= FITS_KEPT {
+            self.kept.clear();
+        }
+        let g = fit_geometry(shape, paper, hb, node.0 as f64 * s, node.1 as f64 * s);
+        self.kept.insert(node, g);
+        g
+    }
+
+    /// How many fits are kept.
+    #[cfg(test)]
+    pub(super) fn len(&self) -> usize {
+        self.kept.len()
+    }
 }

@@ -16,6 +16,49 @@ fn chebyshev_fit_reproduces_cubics() {
     }
 }
 
+/// A state is fitted about the grid node nearest it, at most half the
+/// square's half width away (so a Taylor polynomial about it lies in the
+/// square), with the fit made at that node: the same bits whether new or
+/// kept, for every state near the node; a collection that outgrows
+/// [`FITS_KEPT`] starts again.
+#[test]
+fn fits_are_made_about_the_nearest_node_and_kept() {
+    let pair = crate::geometry::GearPair::new(&crate::presets::paper_pair()).unwrap();
+    let sh = Shape::new(pair.base_radius_sum(), pair.centre_distance);
+    let hb = 5e-5;
+    let hw = GEO_HALF_WIDTH;
+    for paper in [false, true] {
+        let mut fits = Fits::default();
+        // States over a few squares about a static deflection, by a
+        // low-discrepancy walk.
+        let state = |i: usize| {
+            let (u, v) = ((i as f64 * 0.618034) % 1.0, (i as f64 * 0.754878) % 1.0);
+            (-1.6e-4 + 4e-5 * (u - 0.5), 3e-5 + 4e-5 * (v - 0.5))
+        };
+        for i in 0..400 {
+            let (ex, ey) = state(i);
+            let before = fits.len();
+            let g = fits.about(&sh, paper, hb, ex, ey);
+            let (nx, ny) = ((ex / hw).round(), (ey / hw).round());
+            assert_eq!((g.ex_c, g.ey_c), (nx * hw, ny * hw), "state {i}");
+            assert!((ex - g.ex_c).abs() <= 0.5 * hw * (1.0 + 1e-12), "state {i}");
+            assert!((ey - g.ey_c).abs() <= 0.5 * hw * (1.0 + 1e-12), "state {i}");
+            assert!(g.taylor(ex, ey).is_some(), "state {i}");
+            assert_eq!(g, fit_geometry(&sh, paper, hb, g.ex_c, g.ey_c), "state {i}");
+            assert!(fits.len() <= before + 1);
+        }
+        // The walk spans 8 half widths each way: at most 9 x 9 nodes, the
+        // rest of the 400 states take kept fits.
+        assert!(fits.len() <= 81, "{} fits", fits.len());
+        for i in 0..FITS_KEPT + 10 {
+            let ex = -0.2 + 2.0 * hw * i as f64;
+            fits.about(&sh, paper, hb, ex, 0.0);
+            assert!(fits.len() <= FITS_KEPT);
+        }
+        assert!(fits.len() < FITS_KEPT);
+    }
+}
+
 /// [`eval_taylor`] for either form.
 fn eval_taylor_any<A: MulAdd>(paper: bool, c: &[[f64; NQ]; 6], s: f64, t: f64) -> [f64; NQ] {
     if paper {
