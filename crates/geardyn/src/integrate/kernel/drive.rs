@@ -192,7 +192,7 @@ impl<L: Lane> Drive<L> {
             d.torque[1].put(l, k.c.fext[5]);
         }
         d.seek(lanes.iter_mut().map(|k| k.track.as_mut()), 0);
-        d.eval(0);
+        d.eval(0.0);
         d
     }
 
@@ -226,14 +226,15 @@ impl<L: Lane> Drive<L> {
         self.span = 0;
     }
 
-    /// The quantities at step m (t = m dt) of each lane's profile (every lane
-    /// of a batch on a profile has one, [`Sim::batches_with`]).
+    /// The quantities at step m, whose time t is m dt as the loop computes
+    /// it, of each lane's profile (every lane of a batch on a profile has
+    /// one, [`Sim::batches_with`]).
     #[inline(always)]
-    pub(super) fn at(&mut self, lanes: &mut [Sim], m: u64) {
+    pub(super) fn at(&mut self, lanes: &mut [Sim], m: u64, t: f64) {
         if !self.holds(m) {
             self.seek(lanes.iter_mut().map(|k| k.track.as_mut()), m);
         }
-        self.eval(m);
+        self.eval(t);
     }
 
     /// Whether every lane's loaded piece holds at step m.
@@ -242,12 +243,12 @@ impl<L: Lane> Drive<L> {
         m.wrapping_sub(self.first) < self.span
     }
 
-    /// The per-step quantities at step m from the loaded pieces, as
+    /// The per-step quantities at time t from the loaded pieces, as
     /// [`SpeedProfile::eval`] computes them: angle + w dt + (a / 2) dt^2
     /// (a / 2 is exact), w + a dt.
     #[inline(always)]
-    fn eval(&mut self, m: u64) {
-        let t = L::splat(m as f64 * self.dt);
+    fn eval(&mut self, t: f64) {
+        let t = L::splat(t);
         let d = t - self.start;
         let angle = self.angle0 + self.w0 * d + self.half_a * d * d;
         self.angle[0] = angle;
@@ -324,7 +325,7 @@ mod tests {
                 drive.seek(tracks.iter_mut().map(Some), m);
                 seeks += 1;
             }
-            drive.eval(m);
+            drive.eval(m as f64 * dt);
             for (l, (profile, track)) in profiles.iter().zip(&tracks).enumerate() {
                 let (a, w, acc) = profile.eval(m as f64 * dt);
                 let r = track.ratio;

@@ -373,11 +373,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         u1: &[L; NDOF],
         v1: &[L; NDOF],
         a1: &[L; NDOF],
-        m: u64,
+        (m, t): (u64, f64),
         active: L::M,
         scratch: &mut Scratch<L>,
     ) -> Iteration<L> {
-        let t = m as f64 * self.scheme.dt;
         let tl = L::splat(t);
         let zero = L::splat(0.0);
         let ex = (u1[3] - u1[0]) * self.p.inv_d0;
@@ -571,8 +570,10 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         scratch: &mut Scratch<L>,
         m: u64,
     ) -> LaneStep<L> {
+        // The step's time, once for the profile and every iteration.
+        let t = m as f64 * self.scheme.dt;
         if P {
-            self.drive.at(self.lanes, m);
+            self.drive.at(self.lanes, m, t);
         }
         let s = &self.scheme;
         let (ck, cg) = (L::splat(s.ck), L::splat(s.cg));
@@ -583,7 +584,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut done = L::M::no();
         let mut iters = [0u32; 4];
         // The first iteration: a1 = a, every lane iterates (no selection).
-        let it = self.newton::<A, P>(u1, v1, a, m, active, scratch);
+        let it = self.newton::<A, P>(u1, v1, a, (m, t), active, scratch);
         // |x_i| w_i <= 1 for every i, without a maximum (NaN fails it).
         let mut converged = L::M::yes();
         for i in 0..NDOF {
@@ -609,7 +610,7 @@ impl<'l, 'a, L: Lane> Engine<'l, 'a, L> {
         let mut lambda = it.lambda;
         loop {
             if n > 1 {
-                let it = self.newton::<A, P>(u1, v1, a1, m, active, scratch);
+                let it = self.newton::<A, P>(u1, v1, a1, (m, t), active, scratch);
                 lambda = it.lambda;
                 converged = L::M::yes();
                 for i in 0..NDOF {

@@ -13,9 +13,11 @@
 //!   coefficients) is a function of e_x = (x_g - x_p) / d_0 and
 //!   e_y = (y_g - y_p) / d_0 alone. Each is replaced by its polynomial of
 //!   total degree 3 interpolating at the Chebyshev nodes of a square of half
-//!   width 5e-6 about the current operating point ([`LocalGeometry`]),
-//!   re-fitted when the state leaves the square: five quantities (exact form)
-//!   or eight (paper form). The polynomials agree with the functions within
+//!   width 5e-6 about the node nearest the state of a grid of that spacing
+//!   ([`LocalGeometry`]), re-fitted when the state leaves the square: five
+//!   quantities (exact form) or eight (paper form). A simulation keeps its
+//!   fits, and a state that comes back near a node takes the fit made there
+//!   (a vibrating pair sweeps the same few squares again and again). The polynomials agree with the functions within
 //!   32 ulp of each quantity's largest value on the square plus 1/16 ulp of
 //!   what the quantity is added to (test
 //!   `geometry_polynomials_match_the_functions`): exact to rounding. A step
