@@ -61,6 +61,22 @@ fn the_quick_simulation_runs() {
 }
 
 #[test]
+fn steps_too_long_for_the_mesh_period_are_refused() {
+    // dt = 1e-6 s against the mesh period 2 pi / (21 x 5e4 rad/s) = 6.0e-6 s:
+    // six steps a period, the contact changes jumped over.
+    let (o, out) = simulate("mesh_steps", |t| {
+        let from = "pinion_speed_rad_s = 628.32";
+        assert!(t.contains(from), "{from}");
+        t.replace(from, "pinion_speed_rad_s = 5.0e4")
+    });
+    refused(
+        &o,
+        &out,
+        &["integrator.dt_s", "steps per mesh period", "50000 rad/s"],
+    );
+}
+
+#[test]
 fn arrays_of_the_wrong_length_are_refused() {
     let cases: [(&str, &str, &str, &str); 5] = [
         (

@@ -152,16 +152,22 @@ fn in_file_message(path: &str, error: &Error) -> String {
 }
 
 impl Error {
-    /// Builds an [`Error::InvalidInput`].
+    /// Builds an [`Error::InvalidInput`]. A number whose decimal form runs
+    /// past 24 characters (1e300 has 301 digits) is shown in exponent form.
     pub fn invalid(
         field: impl Into<String>,
         value: impl std::fmt::Display,
         reason: impl Into<String>,
         allowed: impl Into<String>,
     ) -> Self {
+        let value = value.to_string();
+        let value = match value.parse::<f64>() {
+            Ok(x) if value.len() > 24 => num(x),
+            _ => value,
+        };
         Error::InvalidInput {
             field: field.into(),
-            value: value.to_string(),
+            value,
             reason: reason.into(),
             allowed: allowed.into(),
         }
@@ -220,6 +226,17 @@ impl Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Checks that `value` is finite and strictly positive.
+/// `x` for a message: its shortest decimal form, or its exponent form where
+/// that runs past 24 characters (1e300 has 301 digits, 1e-300 as many).
+pub(crate) fn num(x: f64) -> String {
+    let d = x.to_string();
+    if d.len() > 24 {
+        format!("{x:e}")
+    } else {
+        d
+    }
+}
+
 pub(crate) fn positive(field: &str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)

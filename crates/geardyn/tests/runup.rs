@@ -105,6 +105,68 @@ fn bad_profiles_are_refused_by_the_model() {
     assert_eq!(e.field(), Some("speeds.pinion"), "{e}");
 }
 
+/// Fixed steps, and the adaptive steps' largest, must resolve the mesh period
+/// 2 pi / (z_p Omega_p) at the highest speed of the profile 8 times over:
+/// a step just inside passes, one just outside is refused naming
+/// integrator.dt_s, by the settings' check, by `simulate` (which runs the
+/// check itself, for models built in code) and by `simulate_batch` for that
+/// model alone; a model without a mesh has no mesh period to resolve.
+#[test]
+fn steps_too_long_for_the_mesh_period_are_refused() {
+    let m = on_profile(1, MeshLaw::Exact, ramp(300.0, 1300.0, 0.01));
+    let z = m.params.pair.pinion.teeth as f64;
+    let period = 2.0 * std::f64::consts::PI / (z * 1300.0);
+    let inside = period / MIN_STEPS_PER_MESH_PERIOD * (1.0 - 1e-9);
+    let outside = period / MIN_STEPS_PER_MESH_PERIOD * (1.0 + 1e-9);
+    let s = |dt: f64| Settings {
+        dt,
+        duration: 20.0 * dt,
+        record_every: 0,
+        ..Default::default()
+    };
+    assert!(s(inside).check_mesh_steps(&m).is_ok());
+    let e = s(outside).check_mesh_steps(&m).unwrap_err();
+    assert_eq!(e.field(), Some("integrator.dt_s"), "{e}");
+    assert!(e.to_string().contains("1300 rad/s"), "{e}");
+    let ic = InitialCondition::StaticEquilibrium;
+    assert!(simulate(&m, &s(inside), &ic, &mut Vec::new()).is_ok());
+    let e = simulate(&m, &s(outside), &ic, &mut Vec::new()).unwrap_err();
+    assert_eq!(e.field(), Some("integrator.dt_s"), "{e}");
+    // At constant speed the pinion's speed sets the period.
+    let c = GearPairModel::new(paper_system(1, MeshLaw::Exact)).unwrap();
+    let w = c.params.speeds[0];
+    let long = 2.0 * std::f64::consts::PI / (z * w) / MIN_STEPS_PER_MESH_PERIOD * 1.01;
+    assert_eq!(
+        s(long).check_mesh_steps(&c).unwrap_err().field(),
+        Some("integrator.dt_s")
+    );
+    // The adaptive steps' largest step counts, not the output interval.
+    let adaptive = |dt_max: f64| Settings {
+        adaptive: Some(Adaptive {
+            dt_max,
+            ..Default::default()
+        }),
+        ..s(inside)
+    };
+    assert!(adaptive(inside).check_mesh_steps(&m).is_ok());
+    assert!(adaptive(outside).check_mesh_steps(&m).is_err());
+    // In a batch only the model whose mesh the steps miss is refused.
+    let slow = on_profile(1, MeshLaw::Exact, ramp(300.0, 600.0, 0.01));
+    let mut sinks: Vec<Vec<Record>> = vec![Vec::new(), Vec::new()];
+    let mut refs: Vec<&mut dyn RecordSink> =
+        sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
+    let out = simulate_batch(&[&slow, &m], &s(outside), &[ic.clone(), ic], &mut refs);
+    assert!(out[0].is_ok());
+    assert_eq!(
+        out[1].as_ref().unwrap_err().field(),
+        Some("integrator.dt_s")
+    );
+    let mut free = paper_system(1, MeshLaw::Exact);
+    free.mesh_enabled = false;
+    let free = GearPairModel::new(free).unwrap();
+    assert!(s(1.0).check_mesh_steps(&free).is_ok());
+}
+
 /// examples/paper/runup.toml with its ramp replaced by `profile` (the
 /// `[operating.speed_profile]` table's lines), as a model.
 fn runup_config_with(profile: &str) -> geardyn::error::Result<GearPairModel> {

@@ -44,6 +44,32 @@ pub(crate) fn check_samples_per_rev(n: usize) -> Result<()> {
     Ok(())
 }
 
+/// The largest angle (rad) between two records that resampling to angle
+/// takes: half a revolution. Records further apart do not sample the
+/// shaft's first order, and resampling them would invent the signal between
+/// them (and, over many revolutions, allocate without bound).
+pub const MAX_ANGLE_STEP: f64 = PI;
+
+/// Refuses a step of `step` rad before record `i` beyond [`MAX_ANGLE_STEP`],
+/// naming `field`.
+pub(crate) fn check_angle_step(i: usize, step: f64, field: &str) -> Result<()> {
+    if step <= MAX_ANGLE_STEP {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        field,
+        step,
+        format!(
+            "the shaft turns {} rad between records {} and {i}, more than half a revolution: \
+             the records do not sample the shaft's orders (record more often: \
+             integrator.output_interval_s)",
+            crate::error::num(step),
+            i - 1
+        ),
+        "records at most pi rad apart",
+    ))
+}
+
 /// Resamples `x`, recorded together with the shaft angle `angle` (rad,
 /// strictly increasing), at `samples_per_rev` equal angle steps per
 /// revolution, from the first whole revolution (angle a multiple of 2 pi) at
@@ -75,6 +101,7 @@ pub fn resample_to_angle(
                 format!("values > {}", w[0]),
             ));
         }
+        check_angle_step(i + 1, w[1] - w[0], "angular.angle")?;
     }
     let two_pi = 2.0 * PI;
     let first_rev = (angle[0] / two_pi).ceil();
@@ -305,6 +332,28 @@ pub fn order_spectrum(x: &[f64], samples_per_rev: usize) -> Result<OrderSpectrum
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Records more than half a revolution apart are refused, by both
+    /// resamplers, naming the record, instead of being resampled into many
+    /// revolutions of invented signal (at 1e15 rad/s and records 1e-5 s
+    /// apart, 1.6e9 revolutions from 11 records); half a revolution passes.
+    #[test]
+    fn records_more_than_half_a_revolution_apart_are_refused() {
+        let x = vec![0.0; 11];
+        for (step, ok) in [(PI, true), (PI * (1.0 + 1e-12), false), (1e10, false)] {
+            let angle: Vec<f64> = (0..11).map(|i| step * i as f64).collect();
+            let r = resample_to_angle(&angle, &x, 16);
+            let o = crate::analysis::orders::resample_to_angle(&x, 1e-5, &angle, 16);
+            assert_eq!(r.is_ok(), ok, "{step}");
+            assert_eq!(o.is_ok(), ok, "{step}");
+            if !ok {
+                let e = r.unwrap_err();
+                assert_eq!(e.field(), Some("angular.angle"), "{e}");
+                assert!(e.to_string().contains("records 0 and 1"), "{e}");
+                assert_eq!(o.unwrap_err().field(), Some("angle"));
+            }
+        }
+    }
 
     #[test]
     fn resampling_a_constant_speed_sine_is_exact_to_interpolation_error() {

@@ -138,6 +138,7 @@ pub fn resample_to_angle(
                 "a strictly increasing angle",
             ));
         }
+        super::angular::check_angle_step(i, angle[i] - angle[i - 1], "angle")?;
     }
     let step = 2.0 * std::f64::consts::PI / per_rev as f64;
     let first = (angle[0] / step).ceil() as i64;

@@ -606,7 +606,8 @@ impl Config {
     }
 
     /// Everything a simulation needs: the settings and the initial condition
-    /// (checked first, as they are cheap), then the model.
+    /// (checked first, as they are cheap), then the model, and that the
+    /// steps resolve its mesh ([`Settings::check_mesh_steps`]).
     pub fn simulation(&self) -> Result<Simulation> {
         let build = || -> Result<Simulation> {
             need(&self.operating, "operating")?;
@@ -614,8 +615,10 @@ impl Config {
             need(&self.supports, "supports")?;
             let settings = self.build_settings()?;
             let initial = self.build_initial()?;
+            let model = self.build_model()?;
+            settings.check_mesh_steps(&model)?;
             Ok(Simulation {
-                model: self.build_model()?,
+                model,
                 settings,
                 initial,
             })

@@ -2,7 +2,7 @@
 //! into the speed table its rigid-body rotation follows).
 
 use super::{SpeedProfileConfig, SpeedProfileKind};
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::model::SpeedProfile;
 
 const KEY: &str = "operating.speed_profile";
@@ -87,10 +87,11 @@ pub(super) fn speed_profile(sp: &SpeedProfileConfig, pinion_speed: f64) -> Resul
             "operating.pinion_speed_rad_s",
             pinion_speed,
             format!(
-                "differs from the speed profile's speed at t = 0 ({start} rad/s); the static \
-                 state and the linear modes are taken at that speed"
+                "differs from the speed profile's speed at t = 0 ({} rad/s); the static \
+                 state and the linear modes are taken at that speed",
+                num(start)
             ),
-            format!("{start}"),
+            num(start),
         ));
     }
     Ok(Some(Planned::Speed(profile)))

@@ -50,6 +50,9 @@ pub fn simulate_batch(
     let mut kernels: Vec<Option<kernel::Sim>> = (0..n).map(|_| None).collect();
     for i in 0..n {
         // (A model that cannot start runs alone, which reports why.)
+        if settings.check_mesh_steps(models[i]).is_err() {
+            continue;
+        }
         let Ok(begin) = start(models[i], &steppers[i], &ics[i]) else {
             continue;
         };

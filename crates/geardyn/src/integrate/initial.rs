@@ -2,7 +2,7 @@
 //! initial state.
 
 use super::reference::Stepper;
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::linalg::solve_in_place;
 use crate::model::{Contact, GearPairModel, Vec6, NDOF};
 
@@ -68,7 +68,7 @@ pub fn static_equilibrium(model: &GearPairModel) -> Result<Vec6> {
             let limit = -p.drive_torque / j_gear;
             return Err(Error::invalid(
                 "operating.speed_profile",
-                format!("{accel} rad/s^2 at t = 0"),
+                format!("{} rad/s^2 at t = 0", num(accel)),
                 format!(
                     "the profile decelerates the pinion faster than the load torque decelerates \
                      the gear: the mesh would carry {:.4e} N at t = 0, against the drive \

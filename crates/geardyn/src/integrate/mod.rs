@@ -37,6 +37,7 @@ pub use initial::{initial_state, static_equilibrium, InitialCondition};
 pub use kernel::{LocalGeometry, GEO_DEGREE, GEO_HALF_WIDTH};
 pub use settings::{
     Adaptive, Kernel, Method, Record, RecordSink, Settings, Stats, DEFAULT_NEWTON_TOLERANCE,
+    MIN_STEPS_PER_MESH_PERIOD,
 };
 pub use tangent::{flow_map, FlowMap, Jacobian12, Keep};
 
@@ -115,6 +116,7 @@ pub fn simulate(
     sink: &mut dyn RecordSink,
 ) -> Result<Stats> {
     settings.validate()?;
+    settings.check_mesh_steps(model)?;
     if let Some(ad) = settings.adaptive {
         return simulate_adaptive(model, settings, &ad, ic, sink);
     }

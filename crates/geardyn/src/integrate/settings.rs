@@ -2,8 +2,8 @@
 //! the settings ([`Settings`], [`Adaptive`], [`Kernel`]), the records and
 //! their sink, and the run statistics.
 
-use crate::error::{positive, Error, Result};
-use crate::model::{MeshState, Vec6};
+use crate::error::{num, positive, Error, Result};
+use crate::model::{GearPairModel, MeshState, Vec6};
 
 /// The time-stepping scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,7 +172,51 @@ impl Settings {
         positive("integrator.runaway_limit_m", self.runaway_limit)?;
         self.method.validate()
     }
+
+    /// Checks that the steps resolve `model`'s mesh: a fixed step (or the
+    /// adaptive steps' largest) of at most 1/[`MIN_STEPS_PER_MESH_PERIOD`] of
+    /// the mesh period 2 pi / (z_p Omega_p) at the highest pinion speed (of
+    /// the speed profile, where there is one). Coarser steps jump over the
+    /// changes between single and double tooth contact and the mesh
+    /// frequency's harmonics: their results would be aliased, not merely
+    /// inaccurate. A model without a mesh passes.
+    pub fn check_mesh_steps(&self, model: &GearPairModel) -> Result<()> {
+        let p = &model.params;
+        if !p.mesh_enabled {
+            return Ok(());
+        }
+        let top = match &p.speed_profile {
+            Some(profile) => profile.speed_range().1.abs().max(p.speeds[0].abs()),
+            None => p.speeds[0].abs(),
+        };
+        let period = 2.0 * std::f64::consts::PI / (p.pair.pinion.teeth as f64 * top);
+        let step = self.adaptive.map_or(self.dt, |a| a.dt_max);
+        if step * MIN_STEPS_PER_MESH_PERIOD <= period {
+            return Ok(());
+        }
+        let n = MIN_STEPS_PER_MESH_PERIOD;
+        let per = period / step;
+        let per = if per >= 0.01 {
+            format!("{per:.2}")
+        } else {
+            format!("{per:.1e}")
+        };
+        Err(Error::invalid(
+            "integrator.dt_s",
+            step,
+            format!(
+                "{per} steps per mesh period at the highest pinion speed, {} rad/s (mesh \
+                 period 2 pi / (z_p Omega_p) = {period:.4e} s): the contact changes and the \
+                 mesh harmonics need at least {n}",
+                num(top)
+            ),
+            format!("dt_s <= {:.4e} s (or a lower speed)", period / n),
+        ))
+    }
 }
+
+/// The fewest steps per mesh period [`Settings::check_mesh_steps`] allows.
+pub const MIN_STEPS_PER_MESH_PERIOD: f64 = 8.0;
 
 /// One recorded instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
