@@ -148,3 +148,16 @@ def test_same_text_as_the_cli(tmp_path, edit):
     run = subprocess.run([cli, "simulate", str(bad), "--out", str(tmp_path / "out"), "--quiet"], capture_output=True, text=True)
     assert run.returncode == 2, run.stderr
     assert str(info.value) in run.stderr, run.stderr
+
+
+def test_steps_that_miss_the_mesh_period_are_refused(sim1):
+    # dt = 1e-6 s against the mesh period 2 pi / (21 x 5e4 rad/s) = 6.0e-6 s.
+    c = sim1.with_values({"integrator.dt_s": 1e-6, "operating.pinion_speed_rad_s": 5.0e4})
+    with pytest.raises(geardyn.ConfigError) as info:
+        c.validate()
+    e = info.value
+    assert e.key == "integrator.dt_s"
+    assert "steps per mesh period" in e.reason and "50000 rad/s" in e.reason
+    with pytest.raises(geardyn.ConfigError) as again:
+        geardyn.simulate(c)
+    assert str(again.value) == str(e)

@@ -225,7 +225,6 @@ impl Error {
 /// Result alias of the library.
 pub type Result<T> = std::result::Result<T, Error>;
 
-/// Checks that `value` is finite and strictly positive.
 /// `x` for a message: its shortest decimal form, or its exponent form where
 /// that runs past 24 characters (1e300 has 301 digits, 1e-300 as many).
 pub(crate) fn num(x: f64) -> String {
@@ -237,6 +236,7 @@ pub(crate) fn num(x: f64) -> String {
     }
 }
 
+/// Checks that `value` is finite and strictly positive.
 pub(crate) fn positive(field: &str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)

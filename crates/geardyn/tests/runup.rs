@@ -155,7 +155,7 @@ fn steps_too_long_for_the_mesh_period_are_refused() {
     let mut sinks: Vec<Vec<Record>> = vec![Vec::new(), Vec::new()];
     let mut refs: Vec<&mut dyn RecordSink> =
         sinks.iter_mut().map(|x| x as &mut dyn RecordSink).collect();
-    let out = simulate_batch(&[&slow, &m], &s(outside), &[ic.clone(), ic], &mut refs);
+    let out = simulate_batch(&[&slow, &m], &s(outside), &[ic, ic], &mut refs);
     assert!(out[0].is_ok());
     assert_eq!(
         out[1].as_ref().unwrap_err().field(),

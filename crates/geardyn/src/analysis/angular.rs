@@ -77,7 +77,7 @@ pub(crate) fn check_angle_step(i: usize, step: f64, field: &str) -> Result<()> {
 /// Between records the signal is interpolated by the cubic through the four
 /// nearest records (Lagrange; linear next to the ends), so a record sampled
 /// finely against the mesh period is resampled to well below its own
-/// amplitude error.
+/// amplitude error. Records more than [`MAX_ANGLE_STEP`] apart are refused.
 pub fn resample_to_angle(
     angle: &[f64],
     x: &[f64],

@@ -111,7 +111,8 @@ pub fn waterfall(
 /// samples per revolution from the first whole step above `angle[0]`. The
 /// time of each angle step by linear interpolation of the angle (smooth, it
 /// is the integral of the speed), the value by 4-point Lagrange interpolation
-/// in time. Returns the resampled values and their times.
+/// in time. Returns the resampled values and their times. Samples more than
+/// [`super::angular::MAX_ANGLE_STEP`] apart are refused.
 pub fn resample_to_angle(
     x: &[f64],
     dt: f64,
