@@ -408,16 +408,25 @@ enum WindowArg {
 /// message of a bad value names the range, and clap names the flag.
 fn in_range(lo: f64, hi: f64, unit: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
     move |text: &str| {
+        // Each bound in its shorter form: 0.9 and 1e-12.
+        let short = |x: f64| {
+            let (d, e) = (format!("{x}"), format!("{x:e}"));
+            if e.len() < d.len() {
+                e
+            } else {
+                d
+            }
+        };
+        let range = format!("{} to {} {unit}", short(lo), short(hi));
+        let range = range.trim_end();
         let x: f64 = text
             .trim()
             .parse()
-            .map_err(|_| format!("not a number; allowed: {lo:e} to {hi:e} {unit}"))?;
+            .map_err(|_| format!("not a number; allowed: {range}"))?;
         if x.is_finite() && (lo..=hi).contains(&x) {
             Ok(x)
         } else {
-            Err(format!(
-                "out of range; allowed: finite values from {lo:e} to {hi:e} {unit}"
-            ))
+            Err(format!("out of range; allowed: finite values from {range}"))
         }
     }
 }

@@ -365,3 +365,26 @@ fn damped_modes_of_single_oscillators() {
         }
     }
 }
+
+/// Campbell speeds: fewer than two, not ascending, not finite or not > 0 are
+/// refused naming `campbell.speeds`; so is a speed so high that the
+/// linearisation's terms in Omega^2 overflow (1e200 rad/s), with that speed,
+/// where 1e6 rad/s still gives modes.
+#[test]
+fn bad_campbell_speeds_are_refused_naming_the_speeds() {
+    use geardyn::analysis::campbell::campbell;
+    let m = GearPairModel::new(paper_system(4, MeshLaw::Exact)).unwrap();
+    for speeds in [
+        vec![100.0],
+        vec![200.0, 100.0],
+        vec![0.0, 100.0],
+        vec![f64::NAN, 100.0],
+        vec![100.0, 1e200],
+    ] {
+        let e = campbell(&m, &speeds, &[1]).unwrap_err();
+        assert_eq!(e.field(), Some("campbell.speeds"), "{speeds:?}: {e}");
+    }
+    let e = campbell(&m, &[100.0, 1e200], &[1]).unwrap_err();
+    assert!(e.to_string().contains("= 1e200:"), "{e}");
+    assert!(campbell(&m, &[100.0, 1e6], &[1]).is_ok());
+}

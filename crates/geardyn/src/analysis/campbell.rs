@@ -160,7 +160,14 @@ pub fn campbell(model: &GearPairModel, speeds: &[f64], orders: &[u32]) -> Result
         p.speeds = [w, -w * rb[0] / rb[1]];
         p.speed_profile = None;
         let m = GearPairModel::new(p)?;
-        let ma = modal_analysis_at(&m, &u0, k)?;
+        let ma = modal_analysis_at(&m, &u0, k).map_err(|e| {
+            Error::invalid(
+                "campbell.speeds",
+                w,
+                format!("the linearisation at this pinion speed has no modes: {e}"),
+                "speeds whose terms in Omega^2 stay finite",
+            )
+        })?;
         shapes.push(std::array::from_fn::<Vec6, NDOF, _>(|j| ma.modes[j].shape));
         freqs.push(std::array::from_fn::<f64, NDOF, _>(|j| {
             ma.modes[j].frequency
