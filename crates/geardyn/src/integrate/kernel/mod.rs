@@ -17,10 +17,11 @@
 //!   ([`LocalGeometry`]), re-fitted when the state leaves the square: five
 //!   quantities (exact form) or eight (paper form). A simulation keeps its
 //!   fits, and a state that comes back near a node takes the fit made there
-//!   (a vibrating pair sweeps the same few squares again and again). The polynomials agree with the functions within
-//!   32 ulp of each quantity's largest value on the square plus 1/16 ulp of
-//!   what the quantity is added to (test
-//!   `geometry_polynomials_match_the_functions`): exact to rounding. A step
+//!   (a vibrating pair sweeps the same few squares again and again). The
+//!   polynomials agree with the functions within 32 ulp of each quantity's
+//!   largest value on the square plus 1/16 ulp of what the quantity is added
+//!   to (test `geometry_polynomials_match_the_functions`): exact to rounding.
+//!   A step
 //!   evaluates the cubics' Taylor polynomials of degree 2 about a point of the
 //!   square ([`Taylor`], four multiply-adds a quantity), moved when the state
 //!   leaves a smaller square about that point on which their truncation (the
